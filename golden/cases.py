@@ -1,0 +1,101 @@
+"""The golden case list, ``golden/cases.toml``: one frozen dataclass per case.
+
+Each case is a seeded constant-velocity flight under a ceiling, rendered by
+``reference.scene``, and the estimator settings to run on its frames.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+
+from reference import CheckerPattern, Scene, SinePattern, UniformPattern, approach, flight
+from reference.estimator import SCHEMES
+
+CASES_FORMAT_VERSION = 1
+PATTERNS = ("sine", "checker", "uniform")
+
+
+@dataclass(frozen=True)
+class GoldenCase:
+    """One golden case.  Units: metres, seconds, m/s; noise σ as a fraction of full scale."""
+
+    name: str
+    seed: int
+    pattern: str  # "sine" (period_m), "checker" (square_m) or "uniform"
+    period_m: float = 0.25
+    square_m: float = 0.1
+    noise_sigma: float = 0.005
+    blur_sigma_px: float = 0.0
+    supersample: int = 4
+    start_depth_m: float = 1.0
+    velocity_m_s: tuple[float, float, float] = (0.0, 0.0, 3.0)
+    fps: int = 100
+    n_frames: int = 6
+    scheme: str = "thesis"
+    stride: int = 1
+    refine: int = 0
+    note: str = ""
+
+    def __post_init__(self) -> None:
+        if self.pattern not in PATTERNS:
+            raise ValueError(f"case {self.name}: unknown pattern {self.pattern!r}; expected one of {', '.join(PATTERNS)}")
+        if self.scheme not in SCHEMES:
+            raise ValueError(f"case {self.name}: unknown scheme {self.scheme!r}; expected one of {', '.join(SCHEMES)}")
+        if self.n_frames < 2:
+            raise ValueError(f"case {self.name}: n_frames must be at least 2, got {self.n_frames}")
+
+    @property
+    def dt_s(self) -> float:
+        return 1.0 / self.fps
+
+    def scene(self) -> Scene:
+        pattern = {"sine": lambda: SinePattern(self.period_m),
+                   "checker": lambda: CheckerPattern(self.square_m),
+                   "uniform": lambda: UniformPattern(0.5)}[self.pattern]()
+        return Scene(pattern=pattern, supersample=self.supersample, blur_sigma_px=self.blur_sigma_px,
+                     noise_sigma=self.noise_sigma, quantise=True)
+
+    def render(self):
+        """The case's frames and truths: list of (t_s, uint8 frame, Truth)."""
+        scene = self.scene()
+        motion = approach(self.start_depth_m, self.velocity_m_s, scene.ceiling_m)
+        return list(flight(scene, motion, self.fps, self.seed, n_frames=self.n_frames, min_depth_m=0.0))
+
+    def scene_parameters(self) -> dict:
+        """The parameters that determine the input frames (not the estimator settings)."""
+        estimator = {"scheme", "stride", "refine", "note", "name"}
+        return {k: v for k, v in asdict(self).items() if k not in estimator}
+
+    def estimator_settings(self) -> dict:
+        return {"scheme": self.scheme, "stride": self.stride, "refine": self.refine}
+
+
+def load_cases(path: Path) -> list[GoldenCase]:
+    """Parse the case list.  Raises ValueError naming the file on any problem."""
+    try:
+        document = tomllib.loads(path.read_text())
+    except (OSError, tomllib.TOMLDecodeError) as error:
+        raise ValueError(f"cannot read case list {path}: {error}") from None
+    version = document.get("format_version")
+    if version != CASES_FORMAT_VERSION:
+        raise ValueError(f"{path}: format_version {version!r} is not the supported {CASES_FORMAT_VERSION}")
+    known = {f.name for f in fields(GoldenCase)}
+    cases = []
+    for entry in document.get("case", []):
+        unknown = set(entry) - known
+        if unknown:
+            raise ValueError(f"{path}: case {entry.get('name', '?')} has unknown keys {sorted(unknown)}")
+        if "velocity_m_s" in entry:
+            entry = {**entry, "velocity_m_s": tuple(float(v) for v in entry["velocity_m_s"])}
+        try:
+            cases.append(GoldenCase(**entry))
+        except TypeError as error:
+            raise ValueError(f"{path}: case {entry.get('name', '?')}: {error}") from None
+    names = [c.name for c in cases]
+    if len(set(names)) != len(names):
+        raise ValueError(f"{path}: case names must be unique")
+    if not cases:
+        raise ValueError(f"{path}: no [[case]] entries")
+    return cases

@@ -1,0 +1,132 @@
+"""``tauhil golden generate`` and ``tauhil golden check``.
+
+generate: renders a case's input frames once (they stay frozen afterwards) and computes
+its expected outputs with the reference.  It refuses to overwrite expected outputs
+unless ``force`` is given.
+
+check: recomputes every case's outputs, with the reference or with a device given by
+URL, and compares them with the committed ones using the named tolerances of
+golden.compare.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict
+from pathlib import Path
+from typing import TextIO
+
+import numpy as np
+
+from golden import backends
+from golden.cases import GoldenCase, load_cases
+from golden.outputs import reference_outputs, truth_outputs
+from golden.store import (GoldenError, INPUT_FILES, provenance, read_case, read_inputs, read_meta, save_array,
+                          write_case)
+
+GOLDEN_DIR = Path(__file__).resolve().parent
+
+
+def as_json(value) -> object:
+    """The value as it reads back from JSON (tuples become lists)."""
+    return json.loads(json.dumps(value))
+
+
+def select(cases: list[GoldenCase], names: list[str] | None) -> list[GoldenCase]:
+    if not names:
+        return cases
+    known = {c.name: c for c in cases}
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise GoldenError(f"unknown case {', '.join(unknown)}; known cases: {', '.join(known)}")
+    return [known[n] for n in names]
+
+
+def generate_case(case: GoldenCase, case_dir: Path, force: bool, root: Path) -> str:
+    """Write one case's inputs (if new) and expected outputs.  Returns what it did."""
+    case_dir.mkdir(parents=True, exist_ok=True)
+    inputs_exist = all((case_dir / name).is_file() for name in INPUT_FILES)
+    if inputs_exist:
+        if (case_dir / "meta.json").is_file():
+            recorded = read_meta(case_dir).get("scene")
+            if recorded != as_json(case.scene_parameters()):
+                raise GoldenError(f"case {case.name}: cases.toml changed the scene of frozen inputs in {case_dir}; "
+                                  f"delete {case_dir / 'frames.npy'} to render new ones")
+        frames, t_s = read_inputs(case_dir)
+        action = "recomputed outputs"
+    else:
+        rendered = case.render()
+        frames = [frame for _, frame, _ in rendered]
+        t_s = [t for t, _, _ in rendered]
+        frames, t_s = np.stack(frames), np.asarray(t_s, dtype=np.float64)
+        save_array(case_dir / "frames.npy", frames)
+        save_array(case_dir / "t_s.npy", t_s)
+        action = "rendered inputs and computed outputs"
+    outputs = {**reference_outputs(case, frames), **truth_outputs(case, t_s)}
+    existing = [name for name in [*outputs, "meta"] if (case_dir / f"{name}.npy").is_file()
+                or (name == "meta" and (case_dir / "meta.json").is_file())]
+    if existing and not force:
+        raise GoldenError(f"case {case.name}: {case_dir} already holds expected outputs; "
+                          f"pass --force to recompute them (inputs stay frozen)")
+    write_case(case_dir, outputs, {**provenance(root), "case": as_json(asdict(case)),
+                                   "scene": as_json(case.scene_parameters())})
+    return action
+
+
+def generate(cases_path: Path = GOLDEN_DIR / "cases.toml", data_dir: Path = GOLDEN_DIR / "data",
+             case_names: list[str] | None = None, force: bool = False, out: TextIO | None = None) -> int:
+    """Generate golden files; returns the exit status (0 done, 1 refused or failed)."""
+    say = print if out is None else (lambda text: print(text, file=out))
+    status = 0
+    for case in select(load_cases(cases_path), case_names):
+        try:
+            action = generate_case(case, data_dir / case.name, force, cases_path.parent)
+            say(f"{case.name}: {action}")
+        except GoldenError as error:
+            say(f"{case.name}: refused: {error}")
+            status = 1
+    return status
+
+
+def check(cases_path: Path = GOLDEN_DIR / "cases.toml", data_dir: Path = GOLDEN_DIR / "data",
+          case_names: list[str] | None = None, against: str = "reference", out: TextIO | None = None) -> int:
+    """Check every case; returns the exit status (0 all pass, 1 any failure)."""
+    say = print if out is None else (lambda text: print(text, file=out))
+    cases = select(load_cases(cases_path), case_names)
+    backend = backends.open_backend(against)
+    failed = 0
+    try:
+        for case in cases:
+            case_dir = data_dir / case.name
+            try:
+                problems = check_case(case, case_dir, backend)
+            except GoldenError as error:
+                problems = [str(error)]
+            if problems:
+                failed += 1
+                say(f"FAIL {case.name}")
+                for problem in problems:
+                    say(f"  {problem}")
+                say(f"  to regenerate after an intended change: tauhil golden generate --case {case.name} --force")
+            else:
+                say(f"PASS {case.name}")
+    finally:
+        backend.close()
+    say(f"{failed} of {len(cases)} cases failed against {backend.name}" if failed
+        else f"all {len(cases)} cases passed against {backend.name}")
+    return 1 if failed else 0
+
+
+def check_case(case: GoldenCase, case_dir: Path, backend: "backends.Backend") -> list[str]:
+    """Problems found in one case: an empty list means it passes."""
+    stored = read_case(case_dir)
+    if stored.meta.get("scene") != as_json(case.scene_parameters()):
+        return [f"cases.toml describes a different scene from the one in {case_dir / 'meta.json'}"]
+    if stored.meta.get("case", {}).get("scheme") != case.scheme or any(
+            stored.meta.get("case", {}).get(k) != v for k, v in case.estimator_settings().items()):
+        return [f"cases.toml changed the estimator settings recorded in {case_dir / 'meta.json'}"]
+    missing = [name for name in backend.required_arrays if name not in stored.expected]
+    if missing:
+        return [f"{case_dir} lacks expected arrays {', '.join(missing)}"]
+    actual = {**backend.outputs(case, stored.frames), **truth_outputs(case, stored.t_s)}
+    return [str(m) for m in backend.compare(actual, stored.expected)]

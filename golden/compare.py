@@ -1,0 +1,96 @@
+"""Named tolerances per golden array, and the comparison that reports mismatches.
+
+A value passes when |actual - expected| <= atol + rtol * scale, where scale is the
+largest finite |expected| in that array: sums and solutions are compared relative to
+their magnitude, so that an element that cancels to near zero is not held to a relative
+bound it cannot meet.  Non-finite values (NaN, ±inf) must sit at the same positions with
+the same value.  Integer and boolean arrays must match exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Tolerance:
+    rtol: float
+    atol: float
+    why: str
+
+
+EXACT = Tolerance(0.0, 0.0, "integers and flags match exactly")
+
+REFERENCE_TOLERANCES: dict[str, Tolerance] = {
+    # float64 sums over up to 25k samples: a different BLAS summation order moves them by ~1e-15 relative.
+    "normal_matrix": Tolerance(1e-11, 0.0, "float64 sums, summation order"),
+    "normal_rhs": Tolerance(1e-11, 0.0, "float64 sums, summation order"),
+    # The 3x3 solve amplifies sum differences by at most cond (<= 1e8 when valid, ~1e2 in practice).
+    "theta": Tolerance(1e-9, 0.0, "solve amplifies sum rounding by cond"),
+    "of_x_per_s": Tolerance(1e-9, 0.0, "as theta"),
+    "of_y_per_s": Tolerance(1e-9, 0.0, "as theta"),
+    "tau_s": Tolerance(1e-9, 0.0, "1/theta_z"),
+    "cond": Tolerance(1e-6, 0.0, "SVD of a 3x3 matrix, LAPACK-dependent"),
+    "t_ref_s": Tolerance(1e-12, 0.0, "timestamps"),
+    "truth_tau_s": Tolerance(1e-12, 0.0, "analytic truth"),
+    "truth_of_x_per_s": Tolerance(1e-12, 0.0, "analytic truth"),
+    "truth_of_y_per_s": Tolerance(1e-12, 0.0, "analytic truth"),
+}
+
+
+@dataclass(frozen=True)
+class Mismatch:
+    """How one array differs: ``n_bad`` of ``n_total`` elements, errors over the finite ones."""
+
+    array: str
+    n_bad: int
+    n_total: int
+    max_abs_err: float
+    mean_abs_err: float
+    first_index: tuple[int, ...]
+    detail: str = ""
+
+    def __str__(self) -> str:
+        where = ",".join(str(i) for i in self.first_index)
+        text = (f"{self.array}: {self.n_bad} of {self.n_total} elements differ "
+                f"(max abs err {self.max_abs_err:.3g}, mean abs err {self.mean_abs_err:.3g}, first at [{where}])")
+        return f"{text}; {self.detail}" if self.detail else text
+
+
+def compare_array(name: str, actual: np.ndarray, expected: np.ndarray, tolerance: Tolerance) -> Mismatch | None:
+    """None when ``actual`` matches ``expected`` within ``tolerance``."""
+    actual, expected = np.asarray(actual), np.asarray(expected)
+    if actual.shape != expected.shape:
+        return Mismatch(name, expected.size, expected.size, float("nan"), float("nan"), (),
+                        f"shape {actual.shape} instead of {expected.shape}")
+    if expected.dtype.kind in "biu":
+        bad = actual != expected
+        err = np.abs(actual.astype(np.float64) - expected.astype(np.float64))
+    else:
+        finite = np.isfinite(expected)
+        scale = float(np.max(np.abs(expected[finite]), initial=0.0))
+        same_special = (np.isnan(actual) & np.isnan(expected)) | (~finite & (actual == expected))
+        with np.errstate(invalid="ignore", over="ignore"):
+            err = np.where(finite & np.isfinite(actual), np.abs(actual - expected), np.inf)
+        bad = np.where(finite, ~(err <= tolerance.atol + tolerance.rtol * scale), ~same_special)
+    if not bad.any():
+        return None
+    finite_err = err[bad & np.isfinite(err)]
+    return Mismatch(name, int(bad.sum()), int(bad.size),
+                    float(finite_err.max()) if finite_err.size else float("inf"),
+                    float(finite_err.mean()) if finite_err.size else float("inf"),
+                    tuple(int(i) for i in np.argwhere(bad)[0]))
+
+
+def compare_outputs(actual: dict[str, np.ndarray], expected: dict[str, np.ndarray],
+                    tolerances: dict[str, Tolerance]) -> list[Mismatch]:
+    """Compare every array that both sides have and that has a tolerance, or is integer."""
+    mismatches = []
+    for name in sorted(set(actual) & set(expected)):
+        tolerance = tolerances.get(name, EXACT)
+        found = compare_array(name, actual[name], expected[name], tolerance)
+        if found is not None:
+            mismatches.append(found)
+    return mismatches

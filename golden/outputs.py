@@ -1,0 +1,63 @@
+"""The expected outputs of a golden case: the reference run on its frozen frames.
+
+Per frame pair k (frames k and k+1), arrays with a leading axis of n_frames - 1:
+
+    theta          (n-1, 3) float64  [1/s]  (OFx, OFy, 1/tau), NaN where invalid
+    tau_s          (n-1,)   float64  [s]    +inf for zero expansion, NaN where invalid
+    of_x_per_s     (n-1,)   float64  [1/s]
+    of_y_per_s     (n-1,)   float64  [1/s]
+    normal_matrix  (n-1, 3, 3) float64 [intensity²]    Σ a aᵀ (last pass)
+    normal_rhs     (n-1, 3) float64  [intensity²/s]    -Σ a Et (last pass)
+    cond           (n-1,)   float64  2-norm condition number (inf when singular)
+    valid          (n-1,)   bool
+    n_samples      (n-1,)   int64    pixels in the sums
+    t_ref_s        (n-1,)   float64  [s]    instant each estimate refers to
+    truth_tau_s, truth_of_x_per_s, truth_of_y_per_s  (n-1,) float64: analytic truth at t_ref_s
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from golden.cases import GoldenCase
+from reference import Camera, estimate, ground_truth
+from reference.estimator import T_REF
+from reference.scene import approach
+
+ESTIMATE_ARRAYS = ("theta", "tau_s", "of_x_per_s", "of_y_per_s", "normal_matrix", "normal_rhs", "cond", "valid",
+                   "n_samples")
+TRUTH_ARRAYS = ("t_ref_s", "truth_tau_s", "truth_of_x_per_s", "truth_of_y_per_s")
+
+
+def camera_of(frames: np.ndarray) -> Camera:
+    return Camera(width=int(frames.shape[2]), height=int(frames.shape[1]))
+
+
+def reference_outputs(case: GoldenCase, frames: np.ndarray) -> dict[str, np.ndarray]:
+    """Run ``reference.estimate`` with the case's settings over each frame pair."""
+    camera = camera_of(frames)
+    results = [estimate(frames[k], frames[k + 1], case.dt_s, camera, **case.estimator_settings())
+               for k in range(len(frames) - 1)]
+    return {
+        "theta": np.array([r.theta for r in results], dtype=np.float64).reshape(-1, 3),
+        "tau_s": np.array([r.tau_s for r in results], dtype=np.float64),
+        "of_x_per_s": np.array([r.of_x_per_s for r in results], dtype=np.float64),
+        "of_y_per_s": np.array([r.of_y_per_s for r in results], dtype=np.float64),
+        "normal_matrix": np.array([r.normal_matrix for r in results], dtype=np.float64).reshape(-1, 3, 3),
+        "normal_rhs": np.array([r.normal_rhs for r in results], dtype=np.float64).reshape(-1, 3),
+        "cond": np.array([r.cond for r in results], dtype=np.float64),
+        "valid": np.array([r.valid for r in results], dtype=bool),
+        "n_samples": np.array([r.n_samples for r in results], dtype=np.int64),
+    }
+
+
+def truth_outputs(case: GoldenCase, t_s: np.ndarray) -> dict[str, np.ndarray]:
+    """Analytic truth at the instant each estimate refers to."""
+    t_ref = t_s[:-1] + T_REF[case.scheme] * np.diff(t_s)
+    scene = case.scene()
+    motion = approach(case.start_depth_m, case.velocity_m_s, scene.ceiling_m)
+    truths = [ground_truth(t, motion.position(t), motion.velocity_m_s, scene.ceiling_m) for t in t_ref]
+    return {"t_ref_s": t_ref.astype(np.float64),
+            "truth_tau_s": np.array([t.tau_s for t in truths], dtype=np.float64),
+            "truth_of_x_per_s": np.array([t.of_x_per_s for t in truths], dtype=np.float64),
+            "truth_of_y_per_s": np.array([t.of_y_per_s for t in truths], dtype=np.float64)}

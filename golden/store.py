@@ -1,0 +1,119 @@
+"""Reading and writing golden files (format described in golden/README.md).
+
+Per case, in ``golden/data/<case>/``: the frozen inputs ``frames.npy`` and ``t_s.npy``,
+one ``.npy`` file per expected array, and ``meta.json`` with provenance.  Every array
+is plain little-endian ``.npy`` (version 1.0), read with ``allow_pickle=False``.
+"""
+
+from __future__ import annotations
+
+import datetime
+import hashlib
+import json
+import platform
+import subprocess
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+GOLDEN_FORMAT_VERSION = 1
+INPUT_FILES = ("frames.npy", "t_s.npy")
+
+
+class GoldenError(ValueError):
+    """A golden file is missing, corrupt, or of an unknown format.  The message names it."""
+
+
+def sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def load_array(path: Path) -> np.ndarray:
+    if not path.is_file():
+        raise GoldenError(f"missing golden file {path}")
+    try:
+        return np.load(path, allow_pickle=False)
+    except (OSError, ValueError, EOFError) as error:
+        raise GoldenError(f"corrupt golden file {path}: {error}") from None
+
+
+def save_array(path: Path, array: np.ndarray) -> None:
+    array = np.asarray(array)
+    if array.dtype.byteorder == ">":
+        array = array.astype(array.dtype.newbyteorder("<"))
+    np.save(path, array, allow_pickle=False)
+
+
+@dataclass(frozen=True)
+class StoredCase:
+    """What is on disk for one case."""
+
+    frames: np.ndarray  # (n, height, width) uint8
+    t_s: np.ndarray  # (n,) float64, frame timestamps [s]
+    expected: dict[str, np.ndarray]
+    meta: dict
+
+
+def read_meta(case_dir: Path) -> dict:
+    path = case_dir / "meta.json"
+    if not path.is_file():
+        raise GoldenError(f"missing golden file {path}")
+    try:
+        meta = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as error:
+        raise GoldenError(f"corrupt golden file {path}: {error}") from None
+    version = meta.get("format_version")
+    if version != GOLDEN_FORMAT_VERSION:
+        raise GoldenError(f"{path}: unknown golden format_version {version!r} (this tauhil reads {GOLDEN_FORMAT_VERSION})")
+    return meta
+
+
+def read_inputs(case_dir: Path) -> tuple[np.ndarray, np.ndarray]:
+    frames, t_s = (load_array(case_dir / name) for name in INPUT_FILES)
+    if frames.dtype != np.uint8 or frames.ndim != 3:
+        raise GoldenError(f"corrupt golden file {case_dir / 'frames.npy'}: expected (n, height, width) uint8, "
+                          f"got {frames.shape} {frames.dtype}")
+    if t_s.shape != frames.shape[:1]:
+        raise GoldenError(f"corrupt golden file {case_dir / 't_s.npy'}: expected {frames.shape[:1]}, got {t_s.shape}")
+    return frames, t_s
+
+
+def read_case(case_dir: Path) -> StoredCase:
+    """Load one case, checking that its inputs are those meta.json recorded."""
+    meta = read_meta(case_dir)
+    for name in INPUT_FILES:
+        recorded = meta.get("inputs_sha256", {}).get(name)
+        if (case_dir / name).is_file() and recorded != sha256(case_dir / name):
+            raise GoldenError(f"golden input {case_dir / name} differs from the one meta.json recorded (sha256)")
+    frames, t_s = read_inputs(case_dir)
+    expected = {name: load_array(case_dir / f"{name}.npy") for name in meta.get("arrays", [])}
+    return StoredCase(frames, t_s, expected, meta)
+
+
+def git_commit(root: Path) -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return out.stdout.strip() if out.returncode == 0 else "unknown"
+
+
+def provenance(root: Path) -> dict:
+    try:
+        version = metadata.version("tauhil")
+    except metadata.PackageNotFoundError:
+        version = "unknown"
+    return {"generator": "tauhil golden generate", "tauhil_version": version, "numpy_version": np.__version__,
+            "python_version": platform.python_version(), "git_commit": git_commit(root),
+            "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
+
+
+def write_case(case_dir: Path, arrays: dict[str, np.ndarray], meta: dict) -> None:
+    """Write the expected arrays and meta.json (the inputs are written separately, once)."""
+    for name, array in arrays.items():
+        save_array(case_dir / f"{name}.npy", array)
+    meta = {**meta, "format_version": GOLDEN_FORMAT_VERSION, "arrays": sorted(arrays),
+            "inputs_sha256": {name: sha256(case_dir / name) for name in INPUT_FILES}}
+    (case_dir / "meta.json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")

@@ -1,0 +1,158 @@
+"""Horn, Fang & Masaki's direct estimator of time to contact and optical flow.
+
+Readable reference: every line can be checked against SPEC §2.  In pixel units, for a
+camera translating under a plane perpendicular to its optical axis, brightness
+constancy gives, at each sampled pixel,
+
+    Et + f_px Ex θx + f_px Ey θy + G θz = 0,     G = x Ex + y Ey,
+    θx = -Vx/d = OFx,  θy = -Vy/d = OFy,  θz = Vz/d = 1/tau      [1/s]
+
+and least squares over the samples gives the normal equations
+
+    (Σ a aᵀ) θ = -Σ a Et,     a = [f_px Ex, f_px Ey, G].
+
+Ex, Ey are the 1/8-normalised Sobel derivatives of thesis eq. 2.12 [intensity/px], Et
+the backward difference [intensity/s], with intensities normalised to [0, 1].  The 3x3
+system is solved by QR (as in the thesis), and its 2-norm condition number decides
+validity.
+
+Schemes, and the instant each estimate refers to (``t_ref``, as a fraction of dt after
+``prev``):
+
+* ``"thesis"``: Sobel of ``curr``, backward Et.  This is the thesis's and its original
+  code's scheme; it estimates θ at the time of ``curr`` (t_ref = 1).
+* ``"centered"``: Sobel averaged over both frames, the same Et.  Second-order accurate
+  in time, about the midpoint of the two frames (t_ref = 0.5).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from reference.camera import Camera
+from reference import direct
+from reference.refine import refined_pass
+
+SCHEMES = ("thesis", "centered")
+T_REF = {"thesis": 1.0, "centered": 0.5}
+
+ESTIMATORS = {
+    "thesis": {"scheme": "thesis", "refine": 0},
+    "centered": {"scheme": "centered", "refine": 0},
+    "refine3": {"scheme": "thesis", "refine": 3},
+}
+"""The named estimators that commands offer (``--estimator NAME``): keyword arguments of
+:func:`estimate`."""
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """One estimate from a pair of frames.
+
+    theta: (3,) float64 [1/s], (θx, θy, θz) = (OFx, OFy, 1/tau) in the camera frame.
+    tau_s: time to contact [s], 1/θz; +inf when θz = 0 (no expansion), negative when
+        receding.  NaN only together with ``valid=False``.
+    of_x_per_s, of_y_per_s: optical flow -Vx/d, -Vy/d [1/s].
+    inv_tau_per_s: θz [1/s].
+    t_ref: instant the estimate refers to, as a fraction of dt after ``prev``.
+    cond: 2-norm condition number of ``normal_matrix`` (inf when singular).
+    valid: False when the system is singular or cond > direct.COND_MAX; then theta is NaN.
+    normal_matrix: (3, 3) float64, Σ a aᵀ [intensity²] of the last pass.
+    normal_rhs: (3,) float64, -Σ a Et [intensity²/s] of the last pass.
+    n_samples: pixels summed in the last pass.
+    """
+
+    theta: np.ndarray
+    t_ref: float
+    cond: float
+    valid: bool
+    normal_matrix: np.ndarray
+    normal_rhs: np.ndarray
+    n_samples: int
+    scheme: str
+    stride: int
+    refine: int
+
+    @property
+    def of_x_per_s(self) -> float:
+        return float(self.theta[0])
+
+    @property
+    def of_y_per_s(self) -> float:
+        return float(self.theta[1])
+
+    @property
+    def inv_tau_per_s(self) -> float:
+        return float(self.theta[2])
+
+    @property
+    def tau_s(self) -> float:
+        theta_z = self.inv_tau_per_s
+        if not self.valid:
+            return math.nan
+        if theta_z == 0.0:
+            return math.inf
+        return 1.0 / theta_z
+
+
+# ---------------------------------------------------------------------------- input
+
+
+def as_intensity(frame: np.ndarray, name: str) -> np.ndarray:
+    """A frame as float64 intensities: uint8 is divided by 255, floats are taken as they are."""
+    frame = np.asarray(frame)
+    if frame.dtype == np.uint8:
+        return frame.astype(np.float64) / 255.0
+    if frame.dtype.kind != "f":
+        raise ValueError(f"{name} must be uint8 (0-255) or float (0-1), got dtype {frame.dtype}")
+    frame = frame.astype(np.float64, copy=False)
+    if not np.isfinite(frame).all():
+        raise ValueError(f"{name} contains non-finite values (NaN or inf)")
+    return frame
+
+
+def check_inputs(prev, curr, dt_s, camera: Camera, stride, scheme, refine) -> tuple[np.ndarray, np.ndarray]:
+    """Validate the arguments of :func:`estimate`; return both frames as float64."""
+    if scheme not in SCHEMES:
+        raise ValueError(f"unknown scheme {scheme!r}; expected one of {', '.join(SCHEMES)}")
+    if isinstance(stride, bool) or not isinstance(stride, (int, np.integer)) or stride < 1:
+        raise ValueError(f"stride must be an integer >= 1, got {stride!r}")
+    if isinstance(refine, bool) or not isinstance(refine, (int, np.integer)) or refine < 0:
+        raise ValueError(f"refine must be an integer >= 0, got {refine!r}")
+    if not (isinstance(dt_s, (int, float, np.floating, np.integer)) and math.isfinite(dt_s) and dt_s > 0):
+        raise ValueError(f"dt_s must be a positive finite number of seconds, got {dt_s!r}")
+    for name, frame in (("prev", prev), ("curr", curr)):
+        shape = np.shape(frame)
+        if len(shape) != 2:
+            raise ValueError(f"{name} must be a 2-D frame, got {len(shape)} dimensions {shape}")
+        if shape[0] < 3 or shape[1] < 3:
+            raise ValueError(f"{name} must be at least 3x3 pixels, got {shape[0]}x{shape[1]}")
+        if shape != camera.shape:
+            raise ValueError(f"{name} has shape {shape}, but the camera is {camera.shape} (height, width)")
+    return as_intensity(prev, "prev"), as_intensity(curr, "curr")
+
+
+def estimate(prev, curr, dt_s: float, camera: Camera = Camera(), stride: int = 1,
+             scheme: str = "thesis", refine: int = 0) -> Estimate:
+    """Estimate (OFx, OFy, 1/tau) from two successive frames.
+
+    prev, curr: 2-D frames of ``camera.shape``, uint8 0-255 or float nominally in [0, 1].
+    dt_s: time between them [s].  stride: sample every N-th pixel (>= 1).
+    scheme: "thesis" or "centered" (see the module docstring).
+    refine: passes of warp-and-refine (reference.refine); 0 is the thesis's single pass.
+    Raises ValueError, with a one-line message, for bad input.
+    """
+    prev_i, curr_i = check_inputs(prev, curr, dt_s, camera, stride, scheme, refine)
+    samples = direct.Samples.of(camera, int(stride))
+    if refine:
+        result = refined_pass(prev_i, curr_i, dt_s, camera, samples, scheme, int(refine))
+    else:
+        result = direct.single_pass(prev_i, curr_i, dt_s, camera, samples, scheme)
+    for array in (result.theta, result.matrix, result.rhs):
+        array.setflags(write=False)
+    return Estimate(theta=result.theta, t_ref=T_REF[scheme], cond=result.cond, valid=result.valid,
+                    normal_matrix=result.matrix, normal_rhs=result.rhs, n_samples=result.n_samples,
+                    scheme=scheme, stride=int(stride), refine=int(refine))

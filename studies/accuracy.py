@@ -1,0 +1,154 @@
+"""``tauhil accuracy``: the estimators against analytic ground truth (SPEC §2).
+
+Conditions: sine ceiling L = 0.25 m, a vertical approach at Vz = 3 m/s from d = 2.0 m to
+0.1 m, noise σ = 0.005 of full scale, 8-bit frames, 4x4 area-supersampled pixels.  A
+second flight adds Vx = 1 m/s for the optical-flow error.  Each estimate is compared
+with the truth at the instant it refers to (its t_ref).  Errors count estimates whose
+true tau is below 1 s; an invalid estimate counts as an infinite error.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from reference import ESTIMATORS, Scene, SinePattern, approach, estimate, flight, ground_truth
+
+TAU_WINDOW_S = 1.0
+BARS = (
+    # (estimator, fps, metric, limit, what it is)
+    ("thesis", 100, "tau_max_abs_err_s", 0.05, "the thesis's own baseline goal"),
+    ("refine3", 25, "tau_max_abs_err_s", 0.005, "thesis-grade accuracy at a quarter of the frame rate"),
+    ("refine3", 25, "of_rel_rms_err", 0.02, "OF with Vx = 1 m/s"),
+)
+
+
+@dataclass(frozen=True)
+class Conditions:
+    period_m: float = 0.25
+    vz_m_s: float = 3.0
+    vx_lateral_m_s: float = 1.0
+    depth_start_m: float = 2.0
+    depth_end_m: float = 0.1
+    noise_sigma: float = 0.005
+    supersample: int = 4
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Row:
+    fps: int
+    estimator: str
+    tau_max_abs_err_s: float
+    tau_rms_err_s: float
+    of_rel_rms_err: float
+    of_rel_max_err: float
+    n_estimates: int
+    n_invalid: int
+
+
+def errors(frames, motion, fps: int, settings: dict, ceiling_m: float):
+    """Per frame pair: (true tau at t_ref [s], t_ref [s], tau error [s], OFx relative error)."""
+    out = []
+    for (t0, f0, _), (_, f1, _) in zip(frames, frames[1:]):
+        result = estimate(f0, f1, 1.0 / fps, **settings)
+        t_ref = t0 + result.t_ref / fps
+        truth = ground_truth(t_ref, motion.position(t_ref), motion.velocity_m_s, ceiling_m)
+        tau_err = result.tau_s - truth.tau_s if result.valid else math.inf
+        of_err = ((result.of_x_per_s - truth.of_x_per_s) / truth.of_x_per_s
+                  if result.valid and truth.of_x_per_s != 0 else math.inf)
+        out.append((truth.tau_s, t_ref, tau_err, of_err))
+    return out
+
+
+def run(fps_list=(25, 50, 100), estimators=tuple(ESTIMATORS), conditions: Conditions = Conditions(),
+        progress=None, traces: dict | None = None) -> list[Row]:
+    """Compute the accuracy table.  ``traces``, if given, receives per-estimate errors."""
+    scene = Scene(pattern=SinePattern(conditions.period_m), noise_sigma=conditions.noise_sigma,
+                  supersample=conditions.supersample)
+    rows = []
+    for fps in fps_list:
+        flights = {}
+        for label, vx in (("vertical", 0.0), ("lateral", conditions.vx_lateral_m_s)):
+            velocity = (vx, 0.0, conditions.vz_m_s)
+            motion = approach(conditions.depth_start_m, velocity, scene.ceiling_m)
+            frames = list(flight(scene, motion, fps, conditions.seed, min_depth_m=conditions.depth_end_m))
+            flights[label] = (frames, motion)
+        for name in estimators:
+            settings = ESTIMATORS[name]
+            vertical = errors(*flights["vertical"], fps, settings, scene.ceiling_m)
+            lateral = errors(*flights["lateral"], fps, settings, scene.ceiling_m)
+            tau_err = np.array([e for tau, _, e, _ in vertical if tau < TAU_WINDOW_S])
+            of_err = np.array([e for tau, _, _, e in lateral if tau < TAU_WINDOW_S])
+            rows.append(Row(fps, name, float(np.max(np.abs(tau_err))), float(np.sqrt(np.mean(tau_err ** 2))),
+                            float(np.sqrt(np.mean(of_err ** 2))), float(np.max(np.abs(of_err))),
+                            len(vertical), int(np.sum(~np.isfinite(tau_err)))))
+            if traces is not None:
+                traces[(fps, name)] = vertical
+            if progress is not None:
+                progress(1)
+    return rows
+
+
+def bar_results(rows: list[Row]) -> list[tuple[str, float, float, bool]]:
+    """Each bar as (description, measured value, limit, met)."""
+    by_key = {(r.estimator, r.fps): r for r in rows}
+    results = []
+    for name, fps, metric, limit, why in BARS:
+        row = by_key.get((name, fps))
+        if row is None:
+            continue
+        value = getattr(row, metric)
+        results.append((f"{name} at {fps} FPS, {metric} <= {limit:g} ({why})", value, limit, value <= limit))
+    return results
+
+
+def format_table(rows: list[Row]) -> str:
+    header = ("| FPS | estimator | max abs tau err [s] | RMS tau err [s] | OFx rel. RMS err | OFx rel. max err "
+              "| invalid |\n| ---: | --- | ---: | ---: | ---: | ---: | ---: |")
+    lines = [header]
+    for r in rows:
+        lines.append(f"| {r.fps} | {r.estimator} | {r.tau_max_abs_err_s:.4f} | {r.tau_rms_err_s:.4f} | "
+                     f"{100 * r.of_rel_rms_err:.2f} % | {100 * r.of_rel_max_err:.2f} % | {r.n_invalid} |")
+    return "\n".join(lines)
+
+
+def write_outputs(rows: list[Row], traces: dict, out_dir: Path) -> list[Path]:
+    """accuracy.csv, accuracy.md and accuracy.png (tau error against time to contact)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    csv_path, md_path, png_path = out_dir / "accuracy.csv", out_dir / "accuracy.md", out_dir / "accuracy.png"
+    with csv_path.open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(list(Row.__dataclass_fields__))
+        for r in rows:
+            writer.writerow([getattr(r, f) for f in Row.__dataclass_fields__])
+    md_path.write_text(format_table(rows) + "\n")
+    fps_values = sorted({fps for fps, _ in traces})
+    fig, axes = plt.subplots(1, len(fps_values), figsize=(4.2 * len(fps_values), 3.6), sharey=True, squeeze=False)
+    for ax, fps in zip(axes[0], fps_values):
+        for (f, name), trace in traces.items():
+            if f == fps:
+                tau = np.array([t for t, _, _, _ in trace])
+                err = np.array([e for _, _, e, _ in trace])
+                ax.plot(tau, np.abs(err), marker=".", label=name)
+        ax.axhline(0.05, color="grey", linestyle="--", linewidth=0.8, label="0.05 s")
+        ax.set_yscale("log")
+        ax.invert_xaxis()
+        ax.set_title(f"{fps} FPS")
+        ax.set_xlabel("true time to contact tau [s]")
+    axes[0][0].set_ylabel("|tau error| [s]")
+    axes[0][-1].legend(fontsize=8)
+    fig.suptitle("Estimator error against analytic truth (L = 0.25 m, Vz = 3 m/s, noise 0.005, 8 bit)")
+    fig.tight_layout()
+    fig.savefig(png_path, dpi=110)
+    plt.close(fig)
+    return [csv_path, md_path, png_path]

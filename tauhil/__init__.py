@@ -1,0 +1,1 @@
+"""The ``tauhil`` console command (see tauhil.cli)."""

@@ -1,0 +1,5 @@
+import sys
+
+from tauhil.cli import main
+
+sys.exit(main())

@@ -1,0 +1,129 @@
+"""The ``tauhil`` command: a thin dispatcher over the packages' ``run`` functions.
+
+Each subcommand parses its options, calls one function of another package and turns
+its result into output and an exit status.  Bad input gives one line on stderr and exit
+status 2, never a traceback (set TAUHIL_DEBUG=1 to see one).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
+
+
+class UsageError(ValueError):
+    """Bad input from the user; its message is printed as one line."""
+
+
+def positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def cmd_accuracy(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from studies import accuracy
+
+    traces: dict = {}
+    with tqdm(total=len(args.fps) * len(args.estimator), desc="accuracy", unit="run", file=sys.stderr,
+              disable=args.quiet) as bar:
+        rows = accuracy.run(fps_list=args.fps, estimators=args.estimator, progress=bar.update, traces=traces,
+                            conditions=accuracy.Conditions(seed=args.seed))
+    print(accuracy.format_table(rows))
+    print()
+    status = 0
+    for text, value, limit, met in accuracy.bar_results(rows):
+        print(f"{'met   ' if met else 'MISSED'} {text}: {value:.4g}")
+        status |= 0 if met else 1
+    if args.out:
+        for path in accuracy.write_outputs(rows, traces, Path(args.out)):
+            print(f"wrote {path}")
+    return status
+
+
+def cmd_golden_generate(args: argparse.Namespace) -> int:
+    from golden import commands
+
+    return commands.generate(case_names=args.case, force=args.force)
+
+
+def cmd_golden_check(args: argparse.Namespace) -> int:
+    from golden import commands
+
+    return commands.check(case_names=args.case, against=args.against)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from reference import ESTIMATORS
+
+    parser = argparse.ArgumentParser(
+        prog="tauhil",
+        description="On-board visual time to contact for nano-drones: reference estimator, golden vectors "
+                    "and checks.  Run 'tauhil COMMAND --help' for each command.")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    acc = commands.add_parser(
+        "accuracy", help="estimator error against analytic ground truth (table, optional CSV and plot)",
+        description="Fly analytic constant-velocity approaches (sine ceiling L = 0.25 m, Vz = 3 m/s from 2.0 m "
+                    "to 0.1 m, noise 0.005, 8-bit) and print, per frame rate and estimator, the max and RMS "
+                    "tau error for tau < 1 s and the OFx relative error with Vx = 1 m/s.  Exits 1 if a "
+                    "project accuracy bar is missed.")
+    acc.add_argument("--fps", type=positive_int, nargs="+", default=[25, 50, 100], help="frame rates [1/s]")
+    acc.add_argument("--estimator", nargs="+", choices=list(ESTIMATORS), default=list(ESTIMATORS),
+                     help="estimators to compare (default: all)")
+    acc.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+    acc.add_argument("--out", metavar="DIR", help="also write accuracy.csv, accuracy.md and accuracy.png here")
+    acc.add_argument("--quiet", action="store_true", help="no progress bar")
+    acc.set_defaults(func=cmd_accuracy)
+
+    golden = commands.add_parser("golden", help="golden vectors: generate them, or check an implementation",
+                                 description="Golden vectors in golden/: frozen frames and the reference's "
+                                             "expected outputs (format: golden/README.md).")
+    golden_commands = golden.add_subparsers(dest="golden_command", metavar="ACTION", required=True)
+    gen = golden_commands.add_parser(
+        "generate", help="render new cases' frames and compute expected outputs",
+        description="Render the frames of cases that have none (inputs then stay frozen) and compute the "
+                    "expected outputs with the reference.  Refuses to overwrite existing outputs without --force.")
+    gen.add_argument("--case", action="append", metavar="NAME", help="only this case (repeatable)")
+    gen.add_argument("--force", action="store_true", help="overwrite existing expected outputs")
+    gen.set_defaults(func=cmd_golden_generate)
+    chk = golden_commands.add_parser(
+        "check", help="recompute every case and compare with the committed outputs",
+        description="Recompute each case with the reference (or a device) and compare with the committed "
+                    "outputs using a named tolerance per array.  Prints PASS or FAIL per case; exits 1 on any "
+                    "mismatch, missing or corrupt file.")
+    chk.add_argument("--case", action="append", metavar="NAME", help="only this case (repeatable)")
+    chk.add_argument("--against", default="reference", metavar="URL",
+                     help="'reference' (default), or a device URL such as emulator:// or tcp://HOST:PORT")
+    chk.set_defaults(func=cmd_golden_check)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except KeyboardInterrupt:
+        print("tauhil: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except (ValueError, OSError) as error:
+        if os.environ.get("TAUHIL_DEBUG"):
+            raise
+        print(f"tauhil {args.command}: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())
