@@ -1,0 +1,71 @@
+"""Bounded Hypothesis strategies named for the domain.
+
+Bounds keep every example physical and inside the estimator's stated operating range
+(see ``motions``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import assume, strategies as st
+from hypothesis.extra import numpy as hnp
+
+FPS_CHOICES = (25, 50, 100)
+
+intensity = st.floats(min_value=0.0, max_value=1.0, allow_nan=False, width=64)
+
+
+@st.composite
+def frames(draw, min_side: int = 5, max_side: int = 24, square: bool = False, dtype=np.float64):
+    """A pair of random frames of one shape (float in [0, 1] or uint8)."""
+    height = draw(st.integers(min_side, max_side))
+    width = height if square else draw(st.integers(min_side, max_side))
+    if dtype == np.uint8:
+        elements = st.integers(0, 255)
+    else:
+        elements = intensity
+    pair = hnp.arrays(dtype, (2, height, width), elements=elements)
+    return draw(pair)
+
+
+def seeds():
+    return st.integers(min_value=0, max_value=2**32 - 1)
+
+
+@st.composite
+def ceiling_scenes(draw):
+    """A sine ceiling: period L [m] and the camera's horizontal offset under it [m]."""
+    period_m = draw(st.floats(0.15, 0.5))
+    offset_m = (draw(st.floats(-1.0, 1.0)), draw(st.floats(-1.0, 1.0)))
+    return period_m, offset_m
+
+
+EDGE_HALF_WIDTH_PX = 80.0  # centre-to-edge distance of the 160 px image
+F_PX = 3.3e-4 / 3.6e-6
+
+
+def edge_motion_periods(period_m: float, velocity_m_s, fps: float) -> float:
+    """Image motion between frames at the image edge, in pattern periods.
+
+    The edge moves by (80 Vz + f_px |Vxy|) dt / d px and a period spans L f_px / d px, so
+    the depth cancels.  Beyond about half a period the two frames alias.
+    """
+    vx, vy, vz = velocity_m_s
+    return (EDGE_HALF_WIDTH_PX * vz + F_PX * max(abs(vx), abs(vy))) / (fps * period_m * F_PX)
+
+
+@st.composite
+def motions(draw, period_m: float = 0.25):
+    """(depth [m], velocity [m/s], fps) within the refined estimator's operating range.
+
+    Bounds: depth 0.3-2.0 m, climb 0.5-4 m/s, lateral speed up to 1 m/s, the depth
+    changes by at most 8 % per frame, and the image edge moves by at most half a pattern
+    period per frame (``edge_motion_periods``), the range where aliasing cannot mislead
+    the first pass.
+    """
+    fps = draw(st.sampled_from(FPS_CHOICES))
+    depth_m = draw(st.floats(0.3, 2.0))
+    vz = min(draw(st.floats(0.5, 4.0)), 0.08 * depth_m * fps)
+    velocity = (draw(st.floats(-1.0, 1.0)), draw(st.floats(-1.0, 1.0)), vz)
+    assume(edge_motion_periods(period_m, velocity, fps) <= 0.5)
+    return depth_m, velocity, fps
