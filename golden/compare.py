@@ -16,9 +16,12 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Tolerance:
+    """|actual - expected| <= atol * (max |expected[atol_times]| if atol_times else 1) + rtol * scale."""
+
     rtol: float
     atol: float
     why: str
+    atol_times: str | None = None
 
 
 EXACT = Tolerance(0.0, 0.0, "integers and flags match exactly")
@@ -26,11 +29,15 @@ EXACT = Tolerance(0.0, 0.0, "integers and flags match exactly")
 REFERENCE_TOLERANCES: dict[str, Tolerance] = {
     # float64 sums over up to 25k samples: a different BLAS summation order moves them by ~1e-15 relative.
     "normal_matrix": Tolerance(1e-11, 0.0, "float64 sums, summation order"),
-    "normal_rhs": Tolerance(1e-11, 0.0, "float64 sums, summation order"),
+    # A refined case's last pass has a right-hand side near zero (the residual motion), so
+    # its floor is the change that would move theta by 1e-9 1/s: 1e-9 * max |matrix|.
+    "normal_rhs": Tolerance(1e-11, 1e-9, "float64 sums; floor of 1e-9 1/s in theta", atol_times="normal_matrix"),
     # The 3x3 solve amplifies sum differences by at most cond (<= 1e8 when valid, ~1e2 in practice).
-    "theta": Tolerance(1e-9, 0.0, "solve amplifies sum rounding by cond"),
-    "of_x_per_s": Tolerance(1e-9, 0.0, "as theta"),
-    "of_y_per_s": Tolerance(1e-9, 0.0, "as theta"),
+    # Flow that is zero by symmetry comes out as ±1e-16 rounding residue: the 1e-9 1/s
+    # floor (a tau of 30 years) keeps that from reading as a relative error.
+    "theta": Tolerance(1e-9, 1e-9, "solve amplifies sum rounding by cond; floor in 1/s"),
+    "of_x_per_s": Tolerance(1e-9, 1e-9, "as theta"),
+    "of_y_per_s": Tolerance(1e-9, 1e-9, "as theta"),
     "tau_s": Tolerance(1e-9, 0.0, "1/theta_z"),
     "cond": Tolerance(1e-6, 0.0, "SVD of a 3x3 matrix, LAPACK-dependent"),
     "t_ref_s": Tolerance(1e-12, 0.0, "timestamps"),
@@ -59,8 +66,10 @@ class Mismatch:
         return f"{text}; {self.detail}" if self.detail else text
 
 
-def compare_array(name: str, actual: np.ndarray, expected: np.ndarray, tolerance: Tolerance) -> Mismatch | None:
-    """None when ``actual`` matches ``expected`` within ``tolerance``."""
+def compare_array(name: str, actual: np.ndarray, expected: np.ndarray, tolerance: Tolerance,
+                  atol: float | None = None) -> Mismatch | None:
+    """None when ``actual`` matches ``expected`` within ``tolerance`` (``atol`` overrides its atol)."""
+    atol = tolerance.atol if atol is None else atol
     actual, expected = np.asarray(actual), np.asarray(expected)
     if actual.shape != expected.shape:
         return Mismatch(name, expected.size, expected.size, float("nan"), float("nan"), (),
@@ -74,7 +83,7 @@ def compare_array(name: str, actual: np.ndarray, expected: np.ndarray, tolerance
         same_special = (np.isnan(actual) & np.isnan(expected)) | (~finite & (actual == expected))
         with np.errstate(invalid="ignore", over="ignore"):
             err = np.where(finite & np.isfinite(actual), np.abs(actual - expected), np.inf)
-        bad = np.where(finite, ~(err <= tolerance.atol + tolerance.rtol * scale), ~same_special)
+        bad = np.where(finite, ~(err <= atol + tolerance.rtol * scale), ~same_special)
     if not bad.any():
         return None
     finite_err = err[bad & np.isfinite(err)]
@@ -90,7 +99,11 @@ def compare_outputs(actual: dict[str, np.ndarray], expected: dict[str, np.ndarra
     mismatches = []
     for name in sorted(set(actual) & set(expected)):
         tolerance = tolerances.get(name, EXACT)
-        found = compare_array(name, actual[name], expected[name], tolerance)
+        atol = tolerance.atol
+        if tolerance.atol_times is not None:
+            reference = np.abs(np.asarray(expected[tolerance.atol_times], dtype=np.float64))
+            atol *= float(np.max(reference[np.isfinite(reference)], initial=0.0))
+        found = compare_array(name, actual[name], expected[name], tolerance, atol)
         if found is not None:
             mismatches.append(found)
     return mismatches

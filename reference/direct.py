@@ -1,10 +1,23 @@
 """The direct method's steps: Sobel gradients, normal equations, QR solve, one pass.
 
 See reference.estimator for the equations these implement (SPEC §2).
+
+Units.  The steps work in the frame's own units (grey levels for uint8 frames) with the
+Sobel kernel's integer weights, and the 3x3 system is brought to SPEC §2's units once,
+at the end: with ``gx = 8 Ex / s`` (s = intensity per frame unit, 1/255 for uint8),
+``dI = (I1 - I0) / s`` and ``a' = [gx, gy, x gx + y gy]``, the SPEC's vector is
+``a = D a'`` with ``D = diag(f_px, f_px, 1) s/8``, so
+
+    Σ a aᵀ = D (Σ a' a'ᵀ) D,      -Σ a Et = -D (Σ a' dI) s/dt.
+
+This is the same arithmetic as the device kernel (integer sums, scale applied once), and
+it spends no work on scaling every pixel.  The 1/8 and f_px are applied consistently, so
+they cancel in θ exactly as SPEC §2 requires.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -18,65 +31,7 @@ COND_MAX = 1e8
 keeps fewer than about 8 of float64's 16 significant digits, and in practice the image
 lacks texture in some direction (a constant frame, or stripes)."""
 
-
-# ---------------------------------------------------------------------------- steps
-
-
-def sobel(frame: np.ndarray, rows: AxisSamples, cols: AxisSamples) -> tuple[np.ndarray, np.ndarray]:
-    """1/8-normalised Sobel derivatives (eq. 2.12) at the sampled centres.
-
-    Returns (Ex, Ey), each (rows.count, cols.count) [intensity/px]: Ex = ∂I/∂x (x to the
-    right), Ey = ∂I/∂y (y down).  Applied as a correlation, so a brightness that grows to
-    the right gives Ex > 0.
-    """
-    up, mid, down = rows.shifted(-1), rows.shifted(0), rows.shifted(1)
-    left, centre, right = cols.shifted(-1), cols.shifted(0), cols.shifted(1)
-    ex = (frame[up, right] + 2.0 * frame[mid, right] + frame[down, right]
-          - frame[up, left] - 2.0 * frame[mid, left] - frame[down, left]) / 8.0
-    ey = (frame[down, left] + 2.0 * frame[down, centre] + frame[down, right]
-          - frame[up, left] - 2.0 * frame[up, centre] - frame[up, right]) / 8.0
-    return ex, ey
-
-
-def normal_equations(ex, ey, et, x, y, f_px: float, mask=None) -> tuple[np.ndarray, np.ndarray, int]:
-    """Σ a aᵀ and -Σ a Et over the samples, with a = [f_px Ex, f_px Ey, x Ex + y Ey].
-
-    ex, ey [intensity/px], et [intensity/s]: arrays of one shape; x (1, n) and y (m, 1)
-    [px] broadcast to it.  mask: optional bool array of that shape, True where the
-    sample counts.  Returns (matrix (3, 3), rhs (3,), number of samples).
-    """
-    a = np.empty((3,) + ex.shape)
-    np.multiply(ex, f_px, out=a[0])
-    np.multiply(ey, f_px, out=a[1])
-    np.add(x * ex, y * ey, out=a[2])
-    a = a.reshape(3, -1)
-    et = et.reshape(-1)
-    if mask is not None:
-        keep = mask.reshape(-1)
-        a, et = a[:, keep], et[keep]
-    return a @ a.T, -(a @ et), int(et.size)
-
-
-def solve_qr(matrix: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, float, bool]:
-    """Solve the 3x3 system by QR.  Returns (theta, cond, valid); theta is NaN if invalid."""
-    singular = np.linalg.svd(matrix, compute_uv=False)
-    cond = float(singular[0] / singular[-1]) if singular[-1] > 0 else math.inf
-    if not (cond <= COND_MAX):
-        return np.full(3, np.nan), cond, False
-    q, r = np.linalg.qr(matrix)
-    return back_substitute(r, q.T @ rhs), cond, True
-
-
-def back_substitute(upper: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """Solve upper-triangular ``upper @ x = rhs``."""
-    n = rhs.shape[0]
-    x = np.zeros(n)
-    for i in range(n - 1, -1, -1):
-        x[i] = (rhs[i] - upper[i, i + 1:] @ x[i + 1:]) / upper[i, i]
-    return x + 0.0  # +0.0 turns -0.0 into 0.0, so that zero expansion reads as +inf tau
-
-
-# ---------------------------------------------------------------------------- passes
+SOBEL_NORMALISATION = 1.0 / 8.0  # eq. 2.12's factor, applied to the sums
 
 
 @dataclass(frozen=True)
@@ -88,22 +43,115 @@ class Samples:
     x: np.ndarray
     y: np.ndarray
 
-    @classmethod
-    def of(cls, camera: Camera, stride: int) -> "Samples":
+    @staticmethod
+    @functools.lru_cache(maxsize=32)  # pure memo: a Samples depends only on (camera, stride)
+    def of(camera: Camera, stride: int) -> "Samples":
         rows, cols = axis_samples(camera.height, stride), axis_samples(camera.width, stride)
         x = camera.pixel_x(np.asarray(cols.indices))[None, :]
         y = camera.pixel_y(np.asarray(rows.indices))[:, None]
-        return cls(rows, cols, x, y)
+        x.setflags(write=False)
+        y.setflags(write=False)
+        return Samples(rows, cols, x, y)
 
     def at(self, frame: np.ndarray) -> np.ndarray:
-        """The frame's values at the sampled centres."""
+        """The frame's values at the sampled centres (a view)."""
         return frame[self.rows.shifted(0), self.cols.shifted(0)]
+
+
+def sobel(frame: np.ndarray, samples: Samples) -> tuple[np.ndarray, np.ndarray]:
+    """Sobel responses (eq. 2.12 without its 1/8) at the sampled centres.
+
+    frame: (height, width); uint8, int16 holding at most 0-510 (a sum of two uint8
+    frames), or float64.  Returns (gx, gy), float64, each (rows.count, cols.count), in
+    frame units per pixel times 8: gx = 8 ∂I/∂x (x to the right), gy = 8 ∂I/∂y (y down).
+    Applied as a correlation, so brightness growing to the right gives gx > 0.
+
+    The kernel is separable, a difference [-1 0 1] across and a smoothing [1 2 1] along,
+    and [1 2 1] is [1 1] applied twice: 3 array operations per direction.  Integer frames
+    are worked in int16, exactly, as on the device: |gx|, |gy| <= 4 * 510 = 2040.
+    """
+    work = np.int16 if frame.dtype.kind in "iu" else np.float64
+    rows, cols = samples.rows, samples.cols
+    up, mid, down = rows.shifted(-1), rows.shifted(0), rows.shifted(1)
+    left, centre, right = cols.shifted(-1), cols.shifted(0), cols.shifted(1)
+    across = np.subtract(frame[:, right], frame[:, left], dtype=work)  # all rows, sampled columns
+    pairs = across[:-1] + across[1:]  # pairs[k] = rows k and k+1
+    gx = np.add(pairs[up], pairs[mid], dtype=np.float64)  # rows r-1, r, r, r+1
+    along = np.subtract(frame[down, :], frame[up, :], dtype=work)  # sampled rows, all columns
+    pairs = along[:, :-1] + along[:, 1:]
+    gy = np.add(pairs[:, left], pairs[:, centre], dtype=np.float64)
+    return gx, gy
+
+
+def normal_sums(gx: np.ndarray, gy: np.ndarray, d_intensity: np.ndarray, samples: Samples):
+    """Σ a' a'ᵀ (3, 3) and Σ a' dI (3,), with a' = [gx, gy, x gx + y gy], in frame units."""
+    g = gx * samples.x
+    g += gy * samples.y
+    terms = (gx.reshape(-1), gy.reshape(-1), g.reshape(-1))
+    d = d_intensity.reshape(-1)
+    matrix = np.empty((3, 3))
+    for i in range(3):
+        for j in range(i, 3):  # symmetric: six sums
+            matrix[i, j] = matrix[j, i] = np.dot(terms[i], terms[j])
+    rhs = np.array([np.dot(u, d) for u in terms])
+    return matrix, rhs
+
+
+def to_spec_units(matrix: np.ndarray, rhs: np.ndarray, f_px: float, gradient_scale: float,
+                  intensity_scale: float, dt_s: float):
+    """Scale frame-unit sums to SPEC §2's Σ a aᵀ [intensity²] and -Σ a Et [intensity²/s].
+
+    gradient_scale: intensity per unit of gx and gy (before the 1/8); intensity_scale:
+    intensity per unit of dI.
+    """
+    d = np.array([f_px, f_px, 1.0]) * (gradient_scale * SOBEL_NORMALISATION)
+    return matrix * np.outer(d, d), -(rhs * d) * (intensity_scale / dt_s)
+
+
+def qr_3x3(matrix: list[list[float]]) -> tuple[list[list[float]], list[list[float]]]:
+    """QR decomposition by modified Gram-Schmidt: matrix = q r, r upper triangular.
+
+    matrix, q, r: 3x3 as lists of rows.  Written out in Python floats because
+    numpy.linalg.qr's call overhead is larger than the work itself; only called on
+    matrices whose condition number is below COND_MAX.
+    """
+    columns = [[matrix[i][j] for i in range(3)] for j in range(3)]
+    r = [[0.0] * 3 for _ in range(3)]
+    for j in range(3):
+        v = columns[j]
+        for i in range(j):
+            r[i][j] = sum(columns[i][k] * v[k] for k in range(3))
+            v = [v[k] - r[i][j] * columns[i][k] for k in range(3)]
+        r[j][j] = math.sqrt(sum(vk * vk for vk in v))
+        columns[j] = [vk / r[j][j] for vk in v]
+    q = [[columns[j][i] for j in range(3)] for i in range(3)]
+    return q, r
+
+
+def back_substitute(upper: list[list[float]], rhs: list[float]) -> list[float]:
+    """Solve the upper-triangular system ``upper x = rhs``."""
+    x = [0.0] * 3
+    for i in (2, 1, 0):
+        x[i] = (rhs[i] - sum(upper[i][k] * x[k] for k in range(i + 1, 3))) / upper[i][i]
+    return [xi + 0.0 for xi in x]  # +0.0 turns -0.0 into 0.0, so zero expansion reads as +inf tau
+
+
+def solve_qr(matrix: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, float, bool]:
+    """Solve the 3x3 system by QR.  Returns (theta, cond, valid); theta is NaN if invalid."""
+    singular = np.linalg.svd(matrix, compute_uv=False)
+    cond = float(singular[0] / singular[-1]) if singular[-1] > 0 else math.inf
+    if not (cond <= COND_MAX):
+        return np.full(3, np.nan), cond, False
+    q, r = qr_3x3(matrix.tolist())
+    qt_rhs = [sum(q[k][i] * rhs[k] for k in range(3)) for i in range(3)]
+    return np.array(back_substitute(r, qt_rhs)), cond, True
 
 
 @dataclass(frozen=True)
 class PassResult:
     """What one least-squares pass gives: theta (3,) [1/s], the condition number, validity,
-    the normal matrix (3, 3) and right-hand side (3,), and the number of samples summed."""
+    the normal matrix (3, 3) [intensity²] and right-hand side (3,) [intensity²/s], and the
+    number of samples summed."""
 
     theta: np.ndarray
     cond: float
@@ -113,18 +161,26 @@ class PassResult:
     n_samples: int
 
 
-def single_pass(prev, curr, dt_s, camera: Camera, samples: Samples, scheme: str,
-                mask=None, curr_gradients=None) -> PassResult:
-    """One least-squares pass over float64 frames.
+def single_pass(prev: np.ndarray, curr: np.ndarray, dt_s: float, camera: Camera, samples: Samples, scheme: str,
+                intensity_scale: float, mask: np.ndarray | None = None, curr_gradients=None) -> PassResult:
+    """One least-squares pass over two frames (uint8 or float64) in frame units.
 
-    mask: optional bool array at the samples, True where ``prev`` is defined.
-    curr_gradients: (Ex, Ey) of ``curr``, if already computed.
+    intensity_scale: intensity [0-1] per frame unit (1/255 for frames that were uint8).
+    mask: optional bool array at the samples, False where a sample must not count.
+    curr_gradients: sobel(curr, samples), if already computed.
     """
-    ex, ey = curr_gradients if curr_gradients is not None else sobel(curr, samples.rows, samples.cols)
-    if scheme == "centered":
-        ex_prev, ey_prev = sobel(prev, samples.rows, samples.cols)
-        ex, ey = 0.5 * (ex + ex_prev), 0.5 * (ey + ey_prev)
-    et = (samples.at(curr) - samples.at(prev)) / dt_s
-    matrix, rhs, n = normal_equations(ex, ey, et, samples.x, samples.y, camera.f_px, mask)
+    if scheme == "centered":  # Sobel is linear: the mean of two responses is the response to the sum, halved
+        both = np.add(prev, curr, dtype=np.int16 if prev.dtype == curr.dtype == np.uint8 else np.float64)
+        gx, gy = sobel(both, samples)
+        gradient_scale = 0.5 * intensity_scale
+    else:
+        gx, gy = curr_gradients if curr_gradients is not None else sobel(curr, samples)
+        gradient_scale = intensity_scale
+    d_intensity = np.subtract(samples.at(curr), samples.at(prev), dtype=np.float64)
+    n_samples = d_intensity.size
+    if mask is not None:  # a zero a' contributes nothing to either sum
+        gx, gy, n_samples = gx * mask, gy * mask, int(mask.sum())
+    matrix, rhs = to_spec_units(*normal_sums(gx, gy, d_intensity, samples), camera.f_px, gradient_scale,
+                                intensity_scale, dt_s)
     theta, cond, valid = solve_qr(matrix, rhs)
-    return PassResult(theta, cond, valid, matrix, rhs, n)
+    return PassResult(theta, cond, valid, matrix, rhs, n_samples)

@@ -101,21 +101,27 @@ class Estimate:
 # ---------------------------------------------------------------------------- input
 
 
-def as_intensity(frame: np.ndarray, name: str) -> np.ndarray:
-    """A frame as float64 intensities: uint8 is divided by 255, floats are taken as they are."""
+def as_frame(frame: np.ndarray, name: str) -> tuple[np.ndarray, float]:
+    """A checked frame in its own units, with the intensity [0-1] of one unit.
+
+    uint8 frames stay uint8 grey levels (1/255 each): every first arithmetic step on a
+    frame names dtype=float64, so no step wraps around, and no copy of the whole frame
+    is made.  Float frames become float64 intensities.
+    """
     frame = np.asarray(frame)
     if frame.dtype == np.uint8:
-        return frame.astype(np.float64) / 255.0
+        return frame, 1.0 / 255.0
     if frame.dtype.kind != "f":
         raise ValueError(f"{name} must be uint8 (0-255) or float (0-1), got dtype {frame.dtype}")
     frame = frame.astype(np.float64, copy=False)
     if not np.isfinite(frame).all():
         raise ValueError(f"{name} contains non-finite values (NaN or inf)")
-    return frame
+    return frame, 1.0
 
 
-def check_inputs(prev, curr, dt_s, camera: Camera, stride, scheme, refine) -> tuple[np.ndarray, np.ndarray]:
-    """Validate the arguments of :func:`estimate`; return both frames as float64."""
+def check_inputs(prev, curr, dt_s, camera: Camera, stride, scheme, refine) -> tuple[np.ndarray, np.ndarray, float]:
+    """Validate the arguments of :func:`estimate`; return both frames (see as_frame) and
+    the intensity of one frame unit."""
     if scheme not in SCHEMES:
         raise ValueError(f"unknown scheme {scheme!r}; expected one of {', '.join(SCHEMES)}")
     if isinstance(stride, bool) or not isinstance(stride, (int, np.integer)) or stride < 1:
@@ -132,7 +138,11 @@ def check_inputs(prev, curr, dt_s, camera: Camera, stride, scheme, refine) -> tu
             raise ValueError(f"{name} must be at least 3x3 pixels, got {shape[0]}x{shape[1]}")
         if shape != camera.shape:
             raise ValueError(f"{name} has shape {shape}, but the camera is {camera.shape} (height, width)")
-    return as_intensity(prev, "prev"), as_intensity(curr, "curr")
+    (prev, prev_scale), (curr, curr_scale) = as_frame(prev, "prev"), as_frame(curr, "curr")
+    if prev_scale != curr_scale:
+        raise ValueError(f"prev and curr must have the same kind of dtype, got {np.asarray(prev).dtype} "
+                         f"and {np.asarray(curr).dtype}")
+    return prev, curr, curr_scale
 
 
 def estimate(prev, curr, dt_s: float, camera: Camera = Camera(), stride: int = 1,
@@ -145,12 +155,12 @@ def estimate(prev, curr, dt_s: float, camera: Camera = Camera(), stride: int = 1
     refine: passes of warp-and-refine (reference.refine); 0 is the thesis's single pass.
     Raises ValueError, with a one-line message, for bad input.
     """
-    prev_i, curr_i = check_inputs(prev, curr, dt_s, camera, stride, scheme, refine)
+    prev_f, curr_f, scale = check_inputs(prev, curr, dt_s, camera, stride, scheme, refine)
     samples = direct.Samples.of(camera, int(stride))
     if refine:
-        result = refined_pass(prev_i, curr_i, dt_s, camera, samples, scheme, int(refine))
+        result = refined_pass(prev_f, curr_f, dt_s, camera, samples, scheme, scale, int(refine))
     else:
-        result = direct.single_pass(prev_i, curr_i, dt_s, camera, samples, scheme)
+        result = direct.single_pass(prev_f, curr_f, dt_s, camera, samples, scheme, scale)
     for array in (result.theta, result.matrix, result.rhs):
         array.setflags(write=False)
     return Estimate(theta=result.theta, t_ref=T_REF[scheme], cond=result.cond, valid=result.valid,

@@ -105,15 +105,16 @@ def neighbourhood_inside(inside: np.ndarray, axis: "direct.AxisSamples") -> np.n
     return inside[axis.shifted(-1)] & inside[axis.shifted(0)] & inside[axis.shifted(1)]
 
 
-def refined_pass(prev: np.ndarray, curr: np.ndarray, dt_s: float, camera: Camera,
-                 samples: direct.Samples, scheme: str, passes: int) -> direct.PassResult:
+def refined_pass(prev: np.ndarray, curr: np.ndarray, dt_s: float, camera: Camera, samples: direct.Samples,
+                 scheme: str, intensity_scale: float, passes: int) -> direct.PassResult:
     """The single pass followed by ``passes`` warp-and-refine passes.
 
     Returns the composed θ, with the condition number, matrix and right-hand side of the
     last residual pass.  Invalid as soon as any pass is, or if the motion is implausible.
     """
-    curr_gradients = direct.sobel(curr, samples.rows, samples.cols)
-    result = direct.single_pass(prev, curr, dt_s, camera, samples, scheme, curr_gradients=curr_gradients)
+    curr_gradients = direct.sobel(curr, samples)
+    result = direct.single_pass(prev, curr, dt_s, camera, samples, scheme, intensity_scale,
+                                curr_gradients=curr_gradients)
     if not result.valid:
         return result
     motion = ScaleShift.from_theta(result.theta, dt_s, camera.f_px, scheme)
@@ -123,7 +124,7 @@ def refined_pass(prev: np.ndarray, curr: np.ndarray, dt_s: float, camera: Camera
         warped, rows_inside, cols_inside = warp(prev, motion, camera)
         mask = (neighbourhood_inside(rows_inside, samples.rows)[:, None]
                 & neighbourhood_inside(cols_inside, samples.cols)[None, :])
-        result = direct.single_pass(warped, curr, dt_s, camera, samples, scheme, mask=mask,
+        result = direct.single_pass(warped, curr, dt_s, camera, samples, scheme, intensity_scale, mask=mask,
                                     curr_gradients=curr_gradients)
         if not result.valid:
             return result

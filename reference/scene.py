@@ -98,9 +98,11 @@ def ground_truth(t_s: float, position_m, velocity_m_s, ceiling_m: float, rotatio
     axis_up = rot[2, 2]  # world z component of the optical axis
     depth = (ceiling_m - float(position_m[2])) / axis_up
     v_cam = rot.T @ np.asarray(velocity_m_s, dtype=float)
-    tau = depth / v_cam[2] if v_cam[2] != 0 else math.inf
+    with np.errstate(divide="ignore", invalid="ignore"):  # at contact (depth 0) OF is infinite
+        tau = depth / v_cam[2] if v_cam[2] != 0 else math.inf
+        of = -v_cam[:2] / depth
     return Truth(t_s=float(t_s), depth_m=float(depth), velocity_m_s=tuple(float(v) for v in v_cam),
-                 tau_s=float(tau), of_x_per_s=float(-v_cam[0] / depth), of_y_per_s=float(-v_cam[1] / depth))
+                 tau_s=float(tau), of_x_per_s=float(of[0]), of_y_per_s=float(of[1]))
 
 
 def gaussian_blur(frame: np.ndarray, sigma_px: float) -> np.ndarray:

@@ -20,6 +20,13 @@ class UsageError(ValueError):
     """Bad input from the user; its message is printed as one line."""
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line (argparse prints the whole usage first)."""
+
+    def error(self, message: str):
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
 def positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -52,22 +59,31 @@ def cmd_accuracy(args: argparse.Namespace) -> int:
     return status
 
 
+def golden_paths(args: argparse.Namespace) -> dict:
+    from golden import commands
+
+    root = Path(args.golden_dir) if args.golden_dir else commands.GOLDEN_DIR
+    if not (root / "cases.toml").is_file():
+        raise UsageError(f"{root} has no cases.toml; --golden-dir must name a golden directory")
+    return {"cases_path": root / "cases.toml", "data_dir": root / "data"}
+
+
 def cmd_golden_generate(args: argparse.Namespace) -> int:
     from golden import commands
 
-    return commands.generate(case_names=args.case, force=args.force)
+    return commands.generate(case_names=args.case, force=args.force, **golden_paths(args))
 
 
 def cmd_golden_check(args: argparse.Namespace) -> int:
     from golden import commands
 
-    return commands.check(case_names=args.case, against=args.against)
+    return commands.check(case_names=args.case, against=args.against, **golden_paths(args))
 
 
 def build_parser() -> argparse.ArgumentParser:
     from reference import ESTIMATORS
 
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="tauhil",
         description="On-board visual time to contact for nano-drones: reference estimator, golden vectors "
                     "and checks.  Run 'tauhil COMMAND --help' for each command.")
@@ -97,6 +113,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "expected outputs with the reference.  Refuses to overwrite existing outputs without --force.")
     gen.add_argument("--case", action="append", metavar="NAME", help="only this case (repeatable)")
     gen.add_argument("--force", action="store_true", help="overwrite existing expected outputs")
+    gen.add_argument("--golden-dir", metavar="DIR", help="golden directory with cases.toml and data/ "
+                                                         "(default: the project's golden/)")
     gen.set_defaults(func=cmd_golden_generate)
     chk = golden_commands.add_parser(
         "check", help="recompute every case and compare with the committed outputs",
@@ -106,6 +124,8 @@ def build_parser() -> argparse.ArgumentParser:
     chk.add_argument("--case", action="append", metavar="NAME", help="only this case (repeatable)")
     chk.add_argument("--against", default="reference", metavar="URL",
                      help="'reference' (default), or a device URL such as emulator:// or tcp://HOST:PORT")
+    chk.add_argument("--golden-dir", metavar="DIR", help="golden directory with cases.toml and data/ "
+                                                         "(default: the project's golden/)")
     chk.set_defaults(func=cmd_golden_check)
     return parser
 
