@@ -142,8 +142,9 @@ def solve_qr(matrix: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, float, bo
     cond = float(singular[0] / singular[-1]) if singular[-1] > 0 else math.inf
     if not (cond <= COND_MAX):
         return np.full(3, np.nan), cond, False
-    q, r = qr_3x3(matrix.tolist())
-    qt_rhs = [sum(q[k][i] * rhs[k] for k in range(3)) for i in range(3)]
+    size = float(np.max(np.abs(matrix)))  # solve the scaled system: squares of tiny entries would underflow
+    q, r = qr_3x3((matrix / size).tolist())
+    qt_rhs = [sum(q[k][i] * rhs[k] / size for k in range(3)) for i in range(3)]
     return np.array(back_substitute(r, qt_rhs)), cond, True
 
 

@@ -12,7 +12,9 @@ from hypothesis.extra import numpy as hnp
 
 FPS_CHOICES = (25, 50, 100)
 
-intensity = st.floats(min_value=0.0, max_value=1.0, allow_nan=False, width=64)
+intensity = st.integers(0, 4095).map(lambda level: level / 4095.0)
+"""An intensity in [0, 1] on a 12-bit grid: finer than any camera here, and coarse
+enough that a gain or offset cannot round image content away (1 + 1e-125 == 1)."""
 
 
 @st.composite
