@@ -38,7 +38,16 @@ def well_conditioned(result) -> bool:
     return result.valid and result.cond < COND_FOR_PROPERTIES
 
 
+def tiny_pair() -> np.ndarray:
+    """Intensities near 1e-126: their squares underflow, which once broke the QR solve."""
+    pair = np.full((2, 9, 9), 1.2e-126)
+    pair[1, 4, 3] = 0.0
+    pair[0, 2, 5] = 3.1e-126
+    return pair
+
+
 @given(frames(), st.floats(0.2, 5.0), st.floats(-1.0, 1.0), st.sampled_from(["thesis", "centered"]))
+@example(pair=tiny_pair() * 1e120, gain=1.5, offset=0.0, scheme="thesis")  # θ is pure rounding residue here
 def test_gain_and_offset_do_not_change_theta(pair, gain, offset, scheme):
     prev, curr = pair
     cam = camera_for(prev.shape)
@@ -61,6 +70,7 @@ def test_horizontal_mirror_flips_of_x_and_keeps_tau(pair):
 
 
 @given(frames(square=True))
+@example(pair=tiny_pair())
 def test_transpose_swaps_of_x_and_of_y(pair):
     prev, curr = pair
     cam = camera_for(prev.shape)
