@@ -20,7 +20,7 @@ import numpy as np
 
 from golden import backends
 from golden.cases import GoldenCase, load_cases
-from golden.outputs import reference_outputs, truth_outputs
+from golden.outputs import kernel_sum_outputs, reference_outputs, truth_outputs
 from golden.store import (GoldenError, INPUT_FILES, provenance, read_case, read_inputs, read_meta, save_array,
                           write_case)
 
@@ -62,7 +62,7 @@ def generate_case(case: GoldenCase, case_dir: Path, force: bool, root: Path) -> 
         save_array(case_dir / "frames.npy", frames)
         save_array(case_dir / "t_s.npy", t_s)
         action = "rendered inputs and computed outputs"
-    outputs = {**reference_outputs(case, frames), **truth_outputs(case, t_s)}
+    outputs = {**reference_outputs(case, frames), **truth_outputs(case, t_s), **kernel_sum_outputs(case, frames)}
     existing = [name for name in [*outputs, "meta"] if (case_dir / f"{name}.npy").is_file()
                 or (name == "meta" and (case_dir / "meta.json").is_file())]
     if existing and not force:

@@ -13,6 +13,9 @@ Per frame pair k (frames k and k+1), arrays with a leading axis of n_frames - 1:
     n_samples      (n-1,)   int64    pixels in the sums
     t_ref_s        (n-1,)   float64  [s]    instant each estimate refers to
     truth_tau_s, truth_of_x_per_s, truth_of_y_per_s  (n-1,) float64: analytic truth at t_ref_s
+    kernel_sums    (n-1, 9) int64    the device kernel's integer sums of the first pass
+                   (hil.kernel: xx, xy, xg, yy, yg, gg, xt, yt, gt), derived here from
+                   the reference's single pass, which float64 computes exactly
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from reference import Camera, estimate, ground_truth
 from reference.estimator import T_REF
 from reference.scene import approach
 
+KERNEL_ARRAYS = ("kernel_sums",)
 ESTIMATE_ARRAYS = ("theta", "tau_s", "of_x_per_s", "of_y_per_s", "normal_matrix", "normal_rhs", "cond", "valid",
                    "n_samples")
 TRUTH_ARRAYS = ("t_ref_s", "truth_tau_s", "truth_of_x_per_s", "truth_of_y_per_s")
@@ -61,3 +65,26 @@ def truth_outputs(case: GoldenCase, t_s: np.ndarray) -> dict[str, np.ndarray]:
             "truth_tau_s": np.array([t.tau_s for t in truths], dtype=np.float64),
             "truth_of_x_per_s": np.array([t.of_x_per_s for t in truths], dtype=np.float64),
             "truth_of_y_per_s": np.array([t.of_y_per_s for t in truths], dtype=np.float64)}
+
+
+def kernel_sum_outputs(case: GoldenCase, frames: np.ndarray) -> dict[str, np.ndarray]:
+    """The device kernel's nine integer sums, from the reference's single-pass system.
+
+    The reference's Σ a aᵀ = D A' D with D = diag(f_px, f_px, 1) g/8, where g is the
+    intensity of one gradient unit (1/255, halved for the centred scheme), and A' holds
+    sums of [gx, gy, x gx + y gy] in grey levels: integers and halves and quarters that
+    float64 holds exactly.  The kernel uses doubled coordinates, so its sums are
+    E A' E with E = diag(1, 1, 2); likewise for the right-hand side, -Σ a Et =
+    -D (Σ a' dI) / (255 dt).  Undoing the scaling leaves rounding error far below 1/2,
+    so rounding recovers the integers.
+    """
+    camera = camera_of(frames)
+    gradient_unit = (0.5 if case.scheme == "centered" else 1.0) / 255.0
+    unscale = 1.0 / (np.array([camera.f_px, camera.f_px, 1.0]) * gradient_unit / 8.0) * np.array([1.0, 1.0, 2.0])
+    rows = []
+    for k in range(len(frames) - 1):
+        single = estimate(frames[k], frames[k + 1], case.dt_s, camera, scheme=case.scheme, stride=case.stride)
+        matrix = single.normal_matrix * np.outer(unscale, unscale)
+        rhs = -single.normal_rhs * unscale * (255.0 * case.dt_s)
+        rows.append([matrix[0, 0], matrix[0, 1], matrix[0, 2], matrix[1, 1], matrix[1, 2], matrix[2, 2], *rhs])
+    return {"kernel_sums": np.rint(np.array(rows, dtype=np.float64).reshape(-1, 9)).astype(np.int64)}

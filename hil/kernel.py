@@ -1,0 +1,264 @@
+"""The device kernel: ``reference.estimate`` as integer firmware computes it.
+
+This is the port that AI-deck firmware must equal.  GAP8 has no FPU (SPEC §5), so
+everything up to the 3x3 solve is integer arithmetic on uint8 frames:
+
+* Sobel without the 1/8: gx, gy in int16.
+* Et as a frame difference: dI = curr - prev in int16 (grey levels).
+* Doubled pixel coordinates X2 = 2c - (W-1), Y2 = 2r - (H-1): odd integers for even
+  sizes, so the image centre needs no half pixels.
+* G2 = X2 gx + Y2 gy in int32.
+* Nine sums in int64: S = Σ a'' a''ᵀ (six unique) and Σ a'' dI (three), with
+  a'' = [gx, gy, G2].
+* The 3x3 solve in float32, with the scale factors applied once:
+  a = D a'', D = diag(f_px, f_px, 1/2) / (8 · 255 · k) where k = 2 for the centred
+  scheme (whose gradients come from prev + curr), and Et = dI / (255 dt).
+
+Bounds, for frames up to 324x324 (|X2|, |Y2| <= 323, N <= 322² = 103,684 samples),
+each tested against exact Python integers in tests/test_kernel.py:
+
+| value | bound | type |
+| --- | --- | --- |
+| frame sum (centred scheme) | 0 .. 510 | int16 |
+| gx, gy | 4 · 510 = 2,040 | int16 |
+| dI (single pass) | ±255 | int16 |
+| G2 | 2 · 323 · 2,040 = 1,317,840 | int32 |
+| Σ G2² | 1,317,840² · 103,684 = 1.80e17 | int64 (max 9.22e18) |
+| dI in refine passes, Q8 | ±65,280 | int32 |
+| Σ G2 dI (refine, Q8) | 1,317,840 · 65,280 · 103,684 = 8.92e15 | int64 |
+
+Refinement warps prev by the current scale-and-shift with a fixed-point bilinear
+interpolation.  Source coordinates are Q16.16 (int32: 16 integer bits cover 324 px);
+interpolation weights are their top 8 fractional bits, Q0.8 (0-256); the warped frame
+is Q8.8 grey levels (uint16, 0-65,280), so dI in those passes is Q8 (curr << 8 minus the
+warped value).  The centred scheme's refine passes take gradients from the warped frame
+rounded back to grey levels, which keeps the bounds above.  The motion (s, tx, ty) and
+the per-row and per-column source coordinates are float32.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+SCHEMES = ("thesis", "centered")
+MAX_SIDE_PX = 324
+PIVOT_MIN = 1e-6
+"""A pivot of the float32 elimination below this fraction of the largest diagonal entry
+marks the system singular: float32 keeps 7 digits, so the solve would keep fewer than 1."""
+SCALE_LIMITS = (0.25, 4.0)  # as the reference: a frame-to-frame scale outside is implausible
+Q16 = 1 << 16
+Q8 = 1 << 8
+SUM_NAMES = ("xx", "xy", "xg", "yy", "yg", "gg", "xt", "yt", "gt")
+
+
+@dataclass(frozen=True)
+class KernelConfig:
+    """What CONFIG sets on the device."""
+
+    f_px: float = 3.3e-4 / 3.6e-6
+    width: int = 160
+    height: int = 160
+    stride: int = 1
+    scheme: str = "thesis"
+    refine: int = 0
+
+    def __post_init__(self) -> None:
+        if not (3 <= self.width <= MAX_SIDE_PX and 3 <= self.height <= MAX_SIDE_PX):
+            raise ValueError(f"frame size must be 3..{MAX_SIDE_PX} px per side, got {self.width}x{self.height}")
+        if self.scheme not in SCHEMES:
+            raise ValueError(f"unknown scheme {self.scheme!r}; expected one of {', '.join(SCHEMES)}")
+        if not 1 <= self.stride <= 64:
+            raise ValueError(f"stride must be 1..64, got {self.stride}")
+        if not 0 <= self.refine <= 8:
+            raise ValueError(f"refine must be 0..8, got {self.refine}")
+        if not (math.isfinite(self.f_px) and self.f_px > 0):
+            raise ValueError(f"f_px must be positive, got {self.f_px}")
+
+
+@dataclass(frozen=True)
+class KernelResult:
+    """theta (3,) float32 [1/s]; valid; sums: the first pass's nine int64 sums (SUM_NAMES)."""
+
+    theta: np.ndarray
+    valid: bool
+    sums: np.ndarray
+
+
+def lattice(size: int, stride: int) -> slice:
+    """The centred stride lattice over the interior, as the reference defines it."""
+    count = -(-(size - 2) // stride)
+    start = 1 + ((size - 3) - (count - 1) * stride) // 2
+    return slice(start, start + (count - 1) * stride + 1, stride)
+
+
+def shifted(axis: slice, offset: int) -> slice:
+    return slice(axis.start + offset, axis.stop + offset, axis.step)
+
+
+class Kernel:
+    """The device's estimator for one configuration; frames are (height, width) uint8."""
+
+    def __init__(self, config: KernelConfig) -> None:
+        self.config = config
+        self.rows, self.cols = lattice(config.height, config.stride), lattice(config.width, config.stride)
+        self.x2 = (2 * np.arange(config.width, dtype=np.int32) - (config.width - 1))[self.cols][None, :]
+        self.y2 = (2 * np.arange(config.height, dtype=np.int32) - (config.height - 1))[self.rows][:, None]
+        gradient_units = 8.0 * 255.0 * (2.0 if config.scheme == "centered" else 1.0)
+        self.d = np.array([config.f_px, config.f_px, 0.5], dtype=np.float32) / np.float32(gradient_units)
+
+    # -- integer steps -------------------------------------------------------------
+
+    def sobel(self, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Integer Sobel (no 1/8) at the samples: (gx, gy) int16."""
+        rows, cols = self.rows, self.cols
+        f = frame.astype(np.int16)
+        up, mid, down = shifted(rows, -1), rows, shifted(rows, 1)
+        left, centre, right = shifted(cols, -1), cols, shifted(cols, 1)
+        gx = (f[up, right] + 2 * f[mid, right] + f[down, right]) - (f[up, left] + 2 * f[mid, left] + f[down, left])
+        gy = (f[down, left] + 2 * f[down, centre] + f[down, right]) - (f[up, left] + 2 * f[up, centre] + f[up, right])
+        return gx, gy
+
+    def sums(self, gx: np.ndarray, gy: np.ndarray, d_intensity: np.ndarray, mask=None) -> np.ndarray:
+        """The nine int64 sums of a'' = [gx, gy, G2] with dI; masked samples count zero."""
+        g2 = self.x2 * gx.astype(np.int32) + self.y2 * gy.astype(np.int32)
+        terms = [gx.astype(np.int64), gy.astype(np.int64), g2.astype(np.int64)]
+        d = d_intensity.astype(np.int64)
+        if mask is not None:
+            terms = [t * mask for t in terms]
+        u, v, w = terms
+        return np.array([(u * u).sum(), (u * v).sum(), (u * w).sum(), (v * v).sum(), (v * w).sum(),
+                         (w * w).sum(), (u * d).sum(), (v * d).sum(), (w * d).sum()], dtype=np.int64)
+
+    # -- float32 solve ---------------------------------------------------------------
+
+    def solve(self, sums: np.ndarray, dt_s: float, intensity_units: float) -> tuple[np.ndarray, bool]:
+        """θ from the sums: float32 Gaussian elimination with partial pivoting.
+
+        intensity_units: frame units per grey level of dI (1, or 256 for Q8).
+        """
+        s = sums.astype(np.float32)
+        d = self.d
+        matrix = np.array([[s[0], s[1], s[2]], [s[1], s[3], s[4]], [s[2], s[4], s[5]]], dtype=np.float32)
+        matrix = matrix * d[:, None] * d[None, :]
+        rhs = -(np.array([s[6], s[7], s[8]], dtype=np.float32) * d) / np.float32(255.0 * dt_s * intensity_units)
+        return gauss_solve_f32(matrix, rhs)
+
+    # -- passes --------------------------------------------------------------------
+
+    def single_pass(self, prev: np.ndarray, curr: np.ndarray, dt_s: float, curr_gradients=None):
+        if self.config.scheme == "centered":
+            gx, gy = self.sobel(prev.astype(np.int16) + curr.astype(np.int16))
+        else:
+            gx, gy = curr_gradients if curr_gradients is not None else self.sobel(curr)
+        d_intensity = curr[self.rows, self.cols].astype(np.int16) - prev[self.rows, self.cols].astype(np.int16)
+        sums = self.sums(gx, gy, d_intensity)
+        theta, valid = self.solve(sums, dt_s, 1.0)
+        return theta, valid, sums
+
+    def estimate(self, prev: np.ndarray, curr: np.ndarray, dt_s: float) -> KernelResult:
+        """One estimate from two uint8 frames of the configured shape."""
+        curr_gradients = self.sobel(curr) if self.config.scheme == "thesis" else None
+        theta, valid, first_sums = self.single_pass(prev, curr, dt_s, curr_gradients)
+        for _ in range(self.config.refine):
+            if not valid:
+                break
+            theta, valid = self.refine_pass(prev, curr, dt_s, theta, curr_gradients)
+        return KernelResult(theta.astype(np.float32), bool(valid), first_sums)
+
+    def refine_pass(self, prev, curr, dt_s, theta, curr_gradients):
+        """Warp prev by the motion θ implies, estimate the residual, compose (reference.refine)."""
+        centered = self.config.scheme == "centered"
+        scale, shift_x, shift_y = motion_from_theta(theta, dt_s, self.config.f_px, centered)
+        if not (SCALE_LIMITS[0] < scale < SCALE_LIMITS[1]):
+            return np.full(3, np.nan, dtype=np.float32), False
+        warped_q8, rows_inside, cols_inside = warp_q8(prev, scale, shift_x, shift_y)
+        mask = (rows_inside[shifted(self.rows, -1)] & rows_inside[self.rows] & rows_inside[shifted(self.rows, 1)])[:, None] \
+            & (cols_inside[shifted(self.cols, -1)] & cols_inside[self.cols] & cols_inside[shifted(self.cols, 1)])[None, :]
+        if centered:
+            warped_grey = ((warped_q8.astype(np.int32) + Q8 // 2) >> 8).astype(np.int16)
+            gx, gy = self.sobel(warped_grey + curr.astype(np.int16))
+        else:
+            gx, gy = curr_gradients
+        d_q8 = (curr[self.rows, self.cols].astype(np.int32) << 8) - warped_q8[self.rows, self.cols].astype(np.int32)
+        residual, valid = self.solve(self.sums(gx, gy, d_q8, mask), dt_s, float(Q8))
+        if not valid:
+            return residual, False
+        r_scale, r_x, r_y = motion_from_theta(residual, dt_s, self.config.f_px, centered)
+        composed = (np.float32(r_scale * scale), np.float32(r_scale * shift_x + r_x), np.float32(r_scale * shift_y + r_y))
+        return theta_from_motion(*composed, dt_s, self.config.f_px, centered), True
+
+
+def gauss_solve_f32(matrix: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Solve a 3x3 float32 system by elimination with partial pivoting."""
+    a = matrix.astype(np.float32).copy()
+    b = rhs.astype(np.float32).copy()
+    largest = np.float32(np.max(np.abs(np.diag(a))))
+    if not (largest > 0 and np.isfinite(largest)):
+        return np.full(3, np.nan, dtype=np.float32), False
+    for k in range(3):
+        p = k + int(np.argmax(np.abs(a[k:, k])))
+        if not abs(a[p, k]) > np.float32(PIVOT_MIN) * largest:
+            return np.full(3, np.nan, dtype=np.float32), False
+        if p != k:
+            a[[k, p]] = a[[p, k]]
+            b[[k, p]] = b[[p, k]]
+        for i in range(k + 1, 3):
+            factor = a[i, k] / a[k, k]
+            a[i, k:] -= factor * a[k, k:]
+            b[i] -= factor * b[k]
+    x = np.zeros(3, dtype=np.float32)
+    for i in (2, 1, 0):
+        x[i] = (b[i] - np.dot(a[i, i + 1:], x[i + 1:])) / a[i, i]
+    return x + np.float32(0.0), True
+
+
+def motion_from_theta(theta, dt_s: float, f_px: float, centered: bool):
+    """(scale, shift_x, shift_y) [-, px, px] in float32 (see reference.refine.ScaleShift)."""
+    expansion = np.float32(theta[2]) * np.float32(dt_s)
+    if centered:
+        scale = (np.float32(1) + np.float32(0.5) * expansion) / (np.float32(1) - np.float32(0.5) * expansion)
+        to_shift = np.float32(f_px * dt_s * 0.5) * (scale + np.float32(1))
+    else:
+        scale = np.float32(1) + expansion
+        to_shift = np.float32(f_px * dt_s)
+    return np.float32(scale), np.float32(theta[0]) * to_shift, np.float32(theta[1]) * to_shift
+
+
+def theta_from_motion(scale, shift_x, shift_y, dt_s: float, f_px: float, centered: bool) -> np.ndarray:
+    per = np.float32(2) / (scale + np.float32(1)) if centered else np.float32(1)
+    return per * np.array([shift_x / np.float32(f_px * dt_s), shift_y / np.float32(f_px * dt_s),
+                           (scale - np.float32(1)) / np.float32(dt_s)], dtype=np.float32)
+
+
+def source_q16(size: int, scale, shift) -> np.ndarray:
+    """Q16.16 source coordinates [index units] of each output index along one axis."""
+    centre = np.float32((size - 1) / 2)
+    coord = (np.arange(size, dtype=np.float32) - centre - np.float32(shift)) / np.float32(scale) + centre
+    return np.round(coord * np.float32(Q16)).astype(np.int64).astype(np.int32)
+
+
+def bilinear_taps_q(coord_q16: np.ndarray, size: int):
+    """(lower index, Q0.8 weight of the upper neighbour, inside) with edges clamped."""
+    inside = (coord_q16 >= 0) & (coord_q16 <= (size - 1) * Q16)
+    clamped = np.clip(coord_q16, 0, (size - 1) * Q16)
+    lower = np.minimum(clamped >> 16, size - 2)
+    weight = ((clamped - (lower << 16)) >> 8).astype(np.int32)  # 0..256
+    return lower, weight, inside
+
+
+def warp_q8(frame: np.ndarray, scale, shift_x, shift_y):
+    """Fixed-point bilinear warp of a uint8 frame: out(x) = frame((x - shift)/scale).
+
+    Returns (Q8.8 uint16 frame, rows inside, columns inside).  Columns first: each tap
+    sum is <= 255 · 256 (uint16); then rows: <= 65,280 · 256 in int32, rounded back to Q8.
+    """
+    height, width = frame.shape
+    c0, wc, cols_inside = bilinear_taps_q(source_q16(width, scale, shift_x), width)
+    r0, wr, rows_inside = bilinear_taps_q(source_q16(height, scale, shift_y), height)
+    f = frame.astype(np.int32)
+    along_x = f[:, c0] * (Q8 - wc) + f[:, c0 + 1] * wc  # Q8, <= 65,280
+    acc = along_x[r0, :] * (Q8 - wr)[:, None] + along_x[r0 + 1, :] * wr[:, None]  # Q16
+    return ((acc + Q8 // 2) >> 8).astype(np.uint16), rows_inside, cols_inside
