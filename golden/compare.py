@@ -47,6 +47,29 @@ REFERENCE_TOLERANCES: dict[str, Tolerance] = {
 }
 
 
+DEVICE_SINGLE_PASS_RTOL = 1e-5
+"""A device solves the 3x3 system in float32 (7 digits) from exact integer sums: its θ
+agrees with the reference to about 2e-7 of the array's largest value; 1e-5 leaves room
+for another elimination order."""
+DEVICE_REFINE_RTOL = 3e-3
+"""Refinement on the device warps in fixed point (Q16.16 coordinates, Q0.8 weights, a
+Q8.8 frame), where the reference warps in float64: θ agrees to about 4e-4."""
+WARP_WEIGHT_STEP_PX = 1.0 / 256.0  # the Q0.8 interpolation weight's step
+
+
+def device_tolerances(refine: int, fps: float, f_px: float) -> dict[str, Tolerance]:
+    """Tolerances for a device's outputs: sums and flags exact, flow within float32 or
+    fixed-point error.  With refinement, flow that is near zero gets a floor of two
+    weight steps of image shift per frame: 2 (1/256 px) fps / f_px [1/s]."""
+    if not refine:
+        return {name: Tolerance(DEVICE_SINGLE_PASS_RTOL, 1e-9, "float32 solve")
+                for name in ("tau_s", "of_x_per_s", "of_y_per_s")}
+    floor = 2.0 * WARP_WEIGHT_STEP_PX * fps / f_px
+    return {"tau_s": Tolerance(DEVICE_REFINE_RTOL, 0.0, "fixed-point warp"),
+            "of_x_per_s": Tolerance(DEVICE_REFINE_RTOL, floor, "fixed-point warp; floor of 2/256 px per frame"),
+            "of_y_per_s": Tolerance(DEVICE_REFINE_RTOL, floor, "fixed-point warp; floor of 2/256 px per frame")}
+
+
 @dataclass(frozen=True)
 class Mismatch:
     """How one array differs: ``n_bad`` of ``n_total`` elements, errors over the finite ones."""

@@ -109,6 +109,11 @@ class Kernel:
         gradient_units = 8.0 * 255.0 * (2.0 if config.scheme == "centered" else 1.0)
         self.d = np.array([config.f_px, config.f_px, 0.5], dtype=np.float32) / np.float32(gradient_units)
 
+    @property
+    def n_samples(self) -> int:
+        return len(range(self.rows.start, self.rows.stop, self.rows.step)) * \
+            len(range(self.cols.start, self.cols.stop, self.cols.step))
+
     # -- integer steps -------------------------------------------------------------
 
     def sobel(self, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,320 @@
+"""The host's side of the link: configure a device and send it frames.
+
+``Device`` speaks the application protocol (hil.protocol) in CPX packets (hil.cpx)
+over any transport (hil.transports).  It offers:
+
+* ``info()`` and ``configure(...)``;
+* ``process(frame, seq, t_s)``: lockstep.  It sends the frame and waits for its answer,
+  asking again (QUERY) on a timeout, resending the byte ranges the device reports
+  missing, and the whole frame after a CRC error, up to ``retries`` rounds.  A lost
+  link is reported in ``events`` and reconnected (HELLO and the same CONFIG, which
+  keeps the device's state) up to ``reconnects`` times;
+* ``stream(frames, rate_hz)``: sends at the given rate without waiting, and accounts
+  for every frame as answered, dropped by a busy device, or lost on the link.
+
+Every frame sent ends as an ``Answer``: a result, or an explicit loss with its reason.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import zlib
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hil import cpx, protocol as p
+from hil.transports import LinkClosed
+
+
+class DeviceError(RuntimeError):
+    """The device refused the session: a protocol mismatch or a rejected CONFIG."""
+
+
+@dataclass
+class Answer:
+    """What became of one frame.  Exactly one of ``result`` and ``loss`` is set."""
+
+    seq: int
+    t_s: float
+    result: p.Result | None = None
+    sums: p.Sums | None = None
+    loss: str | None = None
+    latency_s: float = math.nan
+    retries: int = 0
+
+
+@dataclass
+class LinkEvent:
+    t_s: float
+    kind: str  # "disconnected", "reconnected", "gave up"
+    detail: str
+
+
+@dataclass
+class Device:
+    transport: object
+    results_over_crtp: bool = False
+    timeout_s: float = 0.5
+    retries: int = 12
+    reconnects: int = 3
+    events: list[LinkEvent] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.framing = self.transport.framing
+        self.encode = cpx.encode_tcp if self.framing == "tcp" else cpx.encode_uart
+        self.max_data = cpx.TCP_MAX_DATA if self.framing == "tcp" else cpx.UART_MAX_DATA
+        self.chunk_bytes = self.max_data - 10  # CHUNK's own header: type, version, seq, offset
+        self.config: p.Config | None = None
+        self.started = time.monotonic()
+        self.reset_link_state()
+
+    def reset_link_state(self) -> None:
+        self.decoder = cpx.TcpDecoder() if self.framing == "tcp" else cpx.UartDecoder()
+        self.inbox: list[p.Message] = []
+        self.peer_ready = self.framing == "tcp"
+        self.in_sync = self.framing == "tcp"
+
+    # -- packets -------------------------------------------------------------------
+
+    def send(self, payloads: list[bytes]) -> None:
+        packets = [self.encode(cpx.Packet(cpx.Target.GAP8, cpx.Target.HOST, cpx.Function.APP, payload))
+                   for payload in payloads]
+        if self.framing == "tcp":
+            self.transport.write(b"".join(packets))
+            return
+        self.sync_uart()
+        for packet in packets:  # UART: one packet in flight, then wait for the peer's FF 00
+            deadline = time.monotonic() + self.timeout_s
+            while not self.peer_ready:
+                if not self.pump(deadline - time.monotonic()):
+                    if time.monotonic() >= deadline:
+                        self.peer_ready = True  # an FF 00 was lost; go on, the retries recover
+            self.transport.write(packet)
+            self.peer_ready = False
+
+    def sync_uart(self) -> None:
+        """Wait for the device's FF 00 beacon and echo it (UART start-up)."""
+        deadline = time.monotonic() + max(1.0, 4 * self.timeout_s)
+        while not self.in_sync:
+            if time.monotonic() >= deadline:
+                raise LinkClosed("no FF 00 from the device on the UART; is it running?")
+            self.pump(deadline - time.monotonic())
+
+    def pump(self, timeout_s: float) -> bool:
+        """Read what arrives within timeout_s into ``inbox``; True if anything came."""
+        data = self.transport.read(max(0.0, timeout_s))
+        if not data:
+            return False
+        for event in self.decoder.feed(data):
+            if event is cpx.ACK:
+                if not self.in_sync:
+                    self.in_sync = True
+                    self.transport.write(cpx.UART_ACK)
+                self.peer_ready = True
+                continue
+            if event is cpx.CORRUPT:
+                self.transport.write(cpx.UART_ACK)
+                continue
+            if self.framing == "uart":
+                self.transport.write(cpx.UART_ACK)
+            payload = None
+            if event.function == cpx.Function.APP:
+                payload = event.data
+            elif event.function == cpx.Function.CRTP and event.data[:1] == bytes([p.crtp_header()]):
+                payload = event.data[1:]  # a RESULT the STM32 forwarded on the app channel
+            if payload is not None:
+                message = p.decode(payload)
+                if not isinstance(message, p.DecodeError):
+                    self.inbox.append(message)
+        if getattr(self.decoder, "broken", False):
+            raise LinkClosed("the device's byte stream broke (bad CPX length)")
+        return True
+
+    def wait_for(self, accept, timeout_s: float):
+        """The first inbox message for which ``accept`` is true, or None after timeout_s."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            for i, message in enumerate(self.inbox):
+                if accept(message):
+                    return self.inbox.pop(i)
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return None
+            if not self.pump(remaining) and self.is_in_process():
+                return None  # the in-process emulator answers at once: nothing more will come
+
+    def is_in_process(self) -> bool:
+        return type(self.transport).__name__ == "InProcessTransport"
+
+    # -- session -------------------------------------------------------------------
+
+    def info(self) -> p.Info:
+        self.send([p.Hello().encode()])
+        reply = self.wait_for(lambda m: isinstance(m, (p.Info, p.Error)), max(1.0, 4 * self.timeout_s))
+        if reply is None:
+            raise DeviceError("the device did not answer HELLO: not a tauhil device, or not running")
+        if isinstance(reply, p.Error):
+            raise DeviceError(f"device protocol mismatch: {reply.tail}")
+        return reply
+
+    def configure(self, f_px: float, width: int, height: int, stride: int = 1, scheme: str = "thesis",
+                  refine: int = 0, ema_alpha: float = 0.99, tau_clamp_max_s: float = 10.0,
+                  report_sums: bool = False) -> p.Configured:
+        flags = (p.ConfigFlag.REPORT_SUMS if report_sums else 0) | \
+                (p.ConfigFlag.RESULTS_OVER_CRTP if self.results_over_crtp else 0)
+        if scheme not in p.SCHEME_CODES:
+            raise ValueError(f"unknown scheme {scheme!r}; expected one of {', '.join(p.SCHEME_CODES)}")
+        config = p.Config(float(np.float32(f_px)), width, height, stride, p.SCHEME_CODES[scheme], refine, flags,
+                          float(np.float32(ema_alpha)), float(np.float32(tau_clamp_max_s)))
+        return self.apply_config(config)
+
+    def apply_config(self, config: p.Config) -> p.Configured:
+        for _ in range(self.retries):
+            self.send([config.encode()])
+            reply = self.wait_for(lambda m: isinstance(m, (p.Configured, p.Error)), self.timeout_s)
+            if isinstance(reply, p.Error):
+                raise DeviceError(f"the device rejected CONFIG: {reply.tail}")
+            if reply is not None:
+                self.config = config
+                return reply
+        raise DeviceError("the device did not answer CONFIG")
+
+    def reconnect(self, why: str) -> None:
+        self.events.append(LinkEvent(time.monotonic() - self.started, "disconnected", why))
+        for attempt in range(self.reconnects):
+            time.sleep(0.05 * (attempt + 1))
+            try:
+                self.transport.close()
+                self.transport = self.transport.reopen()
+                self.reset_link_state()
+                self.info()
+                if self.config is not None:
+                    self.apply_config(self.config)
+                self.events.append(LinkEvent(time.monotonic() - self.started, "reconnected", f"attempt {attempt + 1}"))
+                return
+            except (LinkClosed, DeviceError) as error:
+                why = str(error)
+        self.events.append(LinkEvent(time.monotonic() - self.started, "gave up", why))
+        raise LinkClosed(f"link lost and not regained after {self.reconnects} attempts: {why}")
+
+    # -- frames --------------------------------------------------------------------
+
+    def frame_messages(self, frame: np.ndarray, seq: int, t_s: float, ranges=None) -> list[bytes]:
+        data = np.ascontiguousarray(frame, dtype=np.uint8).tobytes()
+        height, width = frame.shape
+        messages = [] if ranges is not None else [
+            p.Frame(seq, int(round(t_s * 1e6)), width, height, len(data), zlib.crc32(data)).encode()]
+        for start, length in ranges if ranges is not None else [(0, len(data))]:
+            for offset in range(start, start + length, self.chunk_bytes):
+                end = min(offset + self.chunk_bytes, start + length)
+                messages.append(p.Chunk(seq, offset, data[offset:end]).encode())
+        return messages
+
+    def process(self, frame: np.ndarray, seq: int, t_s: float) -> Answer:
+        """Lockstep: send one frame and wait for what becomes of it."""
+        if self.config is None:
+            raise DeviceError("configure() the device before sending frames")
+        if frame.shape != (self.config.height, self.config.width) or frame.dtype != np.uint8:
+            raise ValueError(f"frame must be uint8 {self.config.height}x{self.config.width}, got "
+                             f"{frame.dtype} {frame.shape}")
+        started = time.monotonic()
+        want_sums = bool(self.config.flags & p.ConfigFlag.REPORT_SUMS)
+        answer = Answer(seq, t_s)
+        pending = self.frame_messages(frame, seq, t_s)
+        for attempt in range(self.retries + 1):
+            answer.retries = attempt
+            try:
+                self.send(pending)
+                outcome = self.await_answer(seq, want_sums, answer)
+            except LinkClosed as error:
+                self.reconnect(str(error))
+                pending = self.frame_messages(frame, seq, t_s)
+                continue
+            if outcome == "done":
+                answer.latency_s = time.monotonic() - started
+                self.inbox = [m for m in self.inbox if getattr(m, "seq", seq + 1) > seq]  # stale repeats
+                return answer
+            if isinstance(outcome, tuple):  # ranges the device lacks
+                pending = self.frame_messages(frame, seq, t_s, ranges=outcome)
+            elif outcome == "resend":
+                pending = self.frame_messages(frame, seq, t_s)
+            elif outcome == "query":
+                pending = [p.Query(seq).encode()]
+            else:
+                answer.loss = outcome
+                return answer
+        answer.loss = f"no answer after {self.retries} retries"
+        return answer
+
+    def await_answer(self, seq: int, want_sums: bool, answer: Answer):
+        """"done", "query", "resend", missing ranges, or a loss reason for frame ``seq``."""
+        def about_seq(m):
+            return isinstance(m, (p.Result, p.Sums, p.Missing, p.Error)) and getattr(m, "seq", None) == seq
+
+        while True:
+            message = self.wait_for(about_seq, self.timeout_s)
+            if message is None:
+                return "query"
+            if isinstance(message, p.Result):
+                answer.result = message
+                sums_follow = want_sums and not message.flags & p.ResultFlag.NO_PREVIOUS
+                if not sums_follow or answer.sums is not None:
+                    return "done"
+            elif isinstance(message, p.Sums):
+                answer.sums = message
+                if answer.result is not None:
+                    return "done"
+            elif isinstance(message, p.Missing):
+                return message.tail if message.tail else "query"
+            elif message.code in (p.ErrorCode.CRC, p.ErrorCode.MALFORMED, p.ErrorCode.BUSY):
+                if message.code == p.ErrorCode.BUSY:
+                    time.sleep(0.001)
+                return "resend"
+            else:
+                return f"device error {message.code}: {message.tail}"
+
+    def stream(self, frames, rate_hz: float, grace_s: float = 0.5) -> list[Answer]:
+        """Send (frame, seq, t_s) at ``rate_hz`` without waiting; account for every frame."""
+        answers: dict[int, Answer] = {}
+        sent_at: dict[int, float] = {}
+        start = time.monotonic()
+        for k, (frame, seq, t_s) in enumerate(frames):
+            due = start + k / rate_hz
+            while time.monotonic() < due:
+                self.collect(answers, sent_at, due - time.monotonic())
+            answers[seq] = Answer(seq, t_s)
+            sent_at[seq] = time.monotonic()
+            try:
+                self.send(self.frame_messages(frame, seq, t_s))
+            except LinkClosed as error:
+                answers[seq].loss = f"link lost: {error}"
+        deadline = time.monotonic() + grace_s
+        while any(a.result is None and a.loss is None for a in answers.values()) and time.monotonic() < deadline:
+            self.collect(answers, sent_at, deadline - time.monotonic())
+        for answer in answers.values():
+            if answer.result is None and answer.loss is None:
+                answer.loss = "lost on the link (no answer)"
+        return [answers[s] for s in sorted(answers)]
+
+    def collect(self, answers: dict, sent_at: dict, timeout_s: float) -> None:
+        try:
+            self.pump(max(0.0, min(timeout_s, 0.01)))
+        except LinkClosed:
+            return
+        for message in self.inbox:
+            answer = answers.get(getattr(message, "seq", None))
+            if answer is None:
+                continue
+            if isinstance(message, p.Result) and answer.result is None:
+                answer.result, answer.latency_s = message, time.monotonic() - sent_at[message.seq]
+            elif isinstance(message, p.Sums):
+                answer.sums = message
+            elif isinstance(message, p.Error) and answer.result is None:
+                answer.loss = "dropped by a busy device" if message.code == p.ErrorCode.BUSY else \
+                    f"device error {message.code}: {message.tail}"
+        self.inbox.clear()
+
+    def close(self) -> None:
+        self.transport.close()
