@@ -293,3 +293,45 @@ class InProcessTransport:
 
     def reopen(self) -> "InProcessTransport":
         return InProcessTransport(self.emulator)
+
+
+def parse_listen(listen: str, allow_remote: bool = False) -> tuple[str, str, int]:
+    """``tcp://HOST:PORT`` or ``pty`` -> (kind, host, port).  Loopback only, unless allowed."""
+    if listen == "pty":
+        return "pty", "", 0
+    from urllib.parse import urlsplit
+
+    parts = urlsplit(listen)
+    if parts.scheme != "tcp" or not parts.hostname or parts.port is None:
+        raise ValueError(f"--listen {listen!r}: expected tcp://HOST:PORT (port 0 picks a free one) or pty")
+    if not allow_remote and parts.hostname not in ("127.0.0.1", "localhost", "::1"):
+        raise ValueError(f"--listen {listen!r}: the emulator binds to loopback only; pass --allow-remote to "
+                         f"listen on {parts.hostname}")
+    return "tcp", parts.hostname, parts.port
+
+
+def run(listen: str = "tcp://127.0.0.1:5000", timing: str = "none", faults: Faults = Faults(),
+        allow_remote: bool = False, announce=print) -> dict:
+    """Serve one emulated AI-deck until SIGINT or SIGTERM; returns its counters."""
+    import signal
+
+    kind, host, port = parse_listen(listen, allow_remote)
+    emulator = Emulator(timing, faults)
+    previous = {sig: signal.signal(sig, lambda *_: emulator.stop()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        if kind == "tcp":
+            server = emulator.bind_tcp(host, port)
+            announce(f"listening on tcp://{host}:{server.getsockname()[1]}")
+            emulator.serve_tcp(server)
+        else:
+            main_fd, path = emulator.open_pty()
+            announce(f"pty {path}")
+            while not emulator.stop_event.is_set():  # a host that closes the pty can open it again
+                emulator.serve_pty(main_fd)
+                if not emulator.stop_event.is_set():
+                    main_fd, path = emulator.open_pty()
+                    announce(f"pty {path}")
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    return emulator.summary()

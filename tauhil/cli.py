@@ -80,6 +80,38 @@ def cmd_golden_check(args: argparse.Namespace) -> int:
     return commands.check(case_names=args.case, against=args.against, **golden_paths(args))
 
 
+def probability(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a probability in [0, 1], got {text!r}") from None
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a probability in [0, 1], got {text!r}")
+    return value
+
+
+def non_negative(kind):
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
+        if value < 0:
+            raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+        return value
+    return parse
+
+
+def cmd_emulate(args: argparse.Namespace) -> int:
+    from hil import emulator
+
+    faults = emulator.Faults(args.drop, args.corrupt, args.delay_ms, args.disconnect_after, args.seed)
+    summary = emulator.run(args.listen, args.timing, faults, args.allow_remote,
+                           announce=lambda text: print(text, flush=True))
+    print("stopped: " + (", ".join(f"{k} {v}" for k, v in sorted(summary.items())) or "no traffic"), flush=True)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from reference import ESTIMATORS
 
@@ -102,6 +134,26 @@ def build_parser() -> argparse.ArgumentParser:
     acc.add_argument("--out", metavar="DIR", help="also write accuracy.csv, accuracy.md and accuracy.png here")
     acc.add_argument("--quiet", action="store_true", help="no progress bar")
     acc.set_defaults(func=cmd_accuracy)
+
+    emu = commands.add_parser(
+        "emulate", help="run the mock AI-deck: the device protocol over TCP (as the ESP32) or a pty (UART)",
+        description="Serve an emulated AI-deck until Ctrl-C or SIGTERM.  Over TCP it acts as the deck's ESP32 "
+                    "(one client at a time, CPX with a 2-byte length); over a pty it speaks the UART framing "
+                    "with FF 00 flow control.  The GAP8 application runs the integer device kernel.  Faults are "
+                    "seeded; see docs/PROTOCOL.md.")
+    emu.add_argument("--listen", default="tcp://127.0.0.1:5000", metavar="URL",
+                     help="tcp://HOST:PORT (default tcp://127.0.0.1:5000; port 0 picks one) or pty")
+    emu.add_argument("--allow-remote", action="store_true", help="allow a non-loopback --listen address")
+    emu.add_argument("--timing", choices=["none", "gap8"], default="none",
+                     help="none: answer at once; gap8: take as long as the GAP8 cycle model says")
+    emu.add_argument("--drop", type=probability, default=0.0, metavar="P", help="drop each packet with probability P")
+    emu.add_argument("--corrupt", type=probability, default=0.0, metavar="P",
+                     help="flip a bit in each incoming packet with probability P")
+    emu.add_argument("--delay-ms", type=non_negative(float), default=0.0, metavar="MS", help="delay every answer")
+    emu.add_argument("--disconnect-after", type=non_negative(int), default=0, metavar="N",
+                     help="close each connection after N frames (0: never)")
+    emu.add_argument("--seed", type=int, default=0, help="seed of the fault injection (default 0)")
+    emu.set_defaults(func=cmd_emulate)
 
     golden = commands.add_parser("golden", help="golden vectors: generate them, or check an implementation",
                                  description="Golden vectors in golden/: frozen frames and the reference's "

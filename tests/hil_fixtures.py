@@ -1,0 +1,47 @@
+"""Shared pieces for the link tests: emulators on loopback and on a pty, and test frames."""
+
+from __future__ import annotations
+
+import threading
+from contextlib import contextmanager
+
+import numpy as np
+
+from hil.emulator import Emulator, Faults
+from reference import Camera, Scene, approach, flight
+
+F_PX = Camera().f_px
+
+
+def thesis_frames(n: int, seed: int = 0, size: int = 160) -> list[np.ndarray]:
+    scene = Scene(camera=Camera(width=size, height=size))
+    return [f for _, f, _ in flight(scene, approach(1.0, (0.0, 0.0, 3.0)), 100, seed=seed, n_frames=n)]
+
+
+@contextmanager
+def tcp_emulator(timing: str = "none", faults: Faults = Faults()):
+    """An emulator serving on an ephemeral loopback port, in a thread: yields (emulator, port)."""
+    emulator = Emulator(timing, faults)
+    server = emulator.bind_tcp("127.0.0.1", 0)
+    port = server.getsockname()[1]
+    thread = threading.Thread(target=emulator.serve_tcp, args=(server,), daemon=True)
+    thread.start()
+    try:
+        yield emulator, port
+    finally:
+        emulator.stop()
+        thread.join(timeout=5)
+
+
+@contextmanager
+def pty_emulator(timing: str = "none", faults: Faults = Faults()):
+    """An emulator speaking UART framing on a pseudo-terminal: yields (emulator, path)."""
+    emulator = Emulator(timing, faults)
+    main_fd, path = emulator.open_pty()
+    thread = threading.Thread(target=emulator.serve_pty, args=(main_fd,), daemon=True)
+    thread.start()
+    try:
+        yield emulator, path
+    finally:
+        emulator.stop()
+        thread.join(timeout=5)
