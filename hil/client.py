@@ -19,13 +19,15 @@ from __future__ import annotations
 
 import math
 import time
-import zlib
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from hil import cpx, protocol as p
 from hil.transports import LinkClosed
+
+
+RESENDABLE = (p.ErrorCode.CRC, p.ErrorCode.MALFORMED, p.ErrorCode.BUSY, p.ErrorCode.SHAPE)
 
 
 class DeviceError(RuntimeError):
@@ -142,22 +144,20 @@ class Device:
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 return None
-            if not self.pump(remaining) and self.is_in_process():
-                return None  # the in-process emulator answers at once: nothing more will come
-
-    def is_in_process(self) -> bool:
-        return type(self.transport).__name__ == "InProcessTransport"
+            if not self.pump(remaining) and self.transport.idle():
+                return None  # nothing can arrive until we send again
 
     # -- session -------------------------------------------------------------------
 
     def info(self) -> p.Info:
-        self.send([p.Hello().encode()])
-        reply = self.wait_for(lambda m: isinstance(m, (p.Info, p.Error)), max(1.0, 4 * self.timeout_s))
-        if reply is None:
-            raise DeviceError("the device did not answer HELLO: not a tauhil device, or not running")
-        if isinstance(reply, p.Error):
-            raise DeviceError(f"device protocol mismatch: {reply.tail}")
-        return reply
+        for _ in range(max(1, self.retries // 3)):
+            self.send([p.Hello().encode()])
+            reply = self.wait_for(lambda m: isinstance(m, (p.Info, p.Error)), max(1.0, 4 * self.timeout_s))
+            if isinstance(reply, p.Info):
+                return reply
+            if isinstance(reply, p.Error) and reply.code == p.ErrorCode.VERSION:
+                raise DeviceError(f"device protocol mismatch: {reply.tail}")
+        raise DeviceError("the device did not answer HELLO: not a tauhil device, or not running")
 
     def configure(self, f_px: float, width: int, height: int, stride: int = 1, scheme: str = "thesis",
                   refine: int = 0, ema_alpha: float = 0.99, tau_clamp_max_s: float = 10.0,
@@ -171,14 +171,17 @@ class Device:
         return self.apply_config(config)
 
     def apply_config(self, config: p.Config) -> p.Configured:
+        rejections = 0
         for _ in range(self.retries):
             self.send([config.encode()])
             reply = self.wait_for(lambda m: isinstance(m, (p.Configured, p.Error)), self.timeout_s)
-            if isinstance(reply, p.Error):
-                raise DeviceError(f"the device rejected CONFIG: {reply.tail}")
-            if reply is not None:
+            if isinstance(reply, p.Error) and reply.code == p.ErrorCode.BAD_CONFIG:
+                rejections += 1  # twice, so that one damaged CONFIG is not taken for a refusal
+                if rejections == 2:
+                    raise DeviceError(f"the device rejected CONFIG: {reply.tail}")
+            if isinstance(reply, p.Configured) and reply.fields() == config.fields():
                 self.config = config
-                return reply
+                return reply  # (a damaged CONFIG is echoed damaged, and sent again)
         raise DeviceError("the device did not answer CONFIG")
 
     def reconnect(self, why: str) -> None:
@@ -204,8 +207,9 @@ class Device:
     def frame_messages(self, frame: np.ndarray, seq: int, t_s: float, ranges=None) -> list[bytes]:
         data = np.ascontiguousarray(frame, dtype=np.uint8).tobytes()
         height, width = frame.shape
+        t_us = int(round(t_s * 1e6))
         messages = [] if ranges is not None else [
-            p.Frame(seq, int(round(t_s * 1e6)), width, height, len(data), zlib.crc32(data)).encode()]
+            p.Frame(seq, t_us, width, height, len(data), p.frame_crc(seq, t_us, width, height, data)).encode()]
         for start, length in ranges if ranges is not None else [(0, len(data))]:
             for offset in range(start, start + length, self.chunk_bytes):
                 end = min(offset + self.chunk_bytes, start + length)
@@ -220,6 +224,7 @@ class Device:
             raise ValueError(f"frame must be uint8 {self.config.height}x{self.config.width}, got "
                              f"{frame.dtype} {frame.shape}")
         started = time.monotonic()
+        self.last_error = ""
         want_sums = bool(self.config.flags & p.ConfigFlag.REPORT_SUMS)
         answer = Answer(seq, t_s)
         pending = self.frame_messages(frame, seq, t_s)
@@ -245,7 +250,8 @@ class Device:
             else:
                 answer.loss = outcome
                 return answer
-        answer.loss = f"no answer after {self.retries} retries"
+        answer.loss = f"no answer after {self.retries} retries" + (f" (last: {self.last_error})"
+                                                                   if self.last_error else "")
         return answer
 
     def await_answer(self, seq: int, want_sums: bool, answer: Answer):
@@ -268,7 +274,10 @@ class Device:
                     return "done"
             elif isinstance(message, p.Missing):
                 return message.tail if message.tail else "query"
-            elif message.code in (p.ErrorCode.CRC, p.ErrorCode.MALFORMED, p.ErrorCode.BUSY):
+            elif message.code in RESENDABLE:
+                # A damaged FRAME header can read as a shape error, so that is retried too;
+                # a real mismatch exhausts the retries and is reported with its reason.
+                self.last_error = f"device error {message.code}: {message.tail}"
                 if message.code == p.ErrorCode.BUSY:
                     time.sleep(0.001)
                 return "resend"

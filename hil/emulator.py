@@ -68,7 +68,7 @@ class Session:
         # UART flow control: not in sync until the host echoes FF 00; one packet in flight.
         self.in_sync = framing == "tcp"
         self.host_ready = True
-        self.outbox: deque[bytes] = deque()
+        self.outbox: deque[tuple[float, bytes]] = deque()  # (not before [monotonic s], encoded packet)
         self.last_sync = 0.0
 
     # -- inbound -------------------------------------------------------------------
@@ -118,33 +118,40 @@ class Session:
     # -- outbound ------------------------------------------------------------------
 
     def answer(self, payload: bytes) -> None:
+        """Queue an answer, due once the device has finished computing (timing model)
+        and any injected delay has passed; the link stays open to input meanwhile."""
         config = self.firmware.config
-        delay_s = self.faults.delay_ms / 1000.0 + self.firmware.compute_delay_s
-        if delay_s > 0:
-            time.sleep(delay_s)
+        due = time.monotonic() + self.faults.delay_ms / 1000.0 + self.firmware.compute_delay_s
         if payload[0] == p.Result.TYPE and config is not None and config.flags & p.ConfigFlag.RESULTS_OVER_CRTP:
             crtp = cpx.Packet(cpx.Target.HOST, cpx.Target.STM32, cpx.Function.CRTP, bytes([p.crtp_header()]) + payload)
-            self.queue_packet(crtp)
+            self.queue_packet(crtp, due)
         else:
-            self.queue(payload)
+            self.queue(payload, due)
 
-    def queue(self, payload: bytes) -> None:
-        self.queue_packet(cpx.Packet(cpx.Target.HOST, cpx.Target.GAP8, cpx.Function.APP, payload))
+    def queue(self, payload: bytes, due: float = 0.0) -> None:
+        self.queue_packet(cpx.Packet(cpx.Target.HOST, cpx.Target.GAP8, cpx.Function.APP, payload), due)
 
-    def queue_packet(self, packet: cpx.Packet) -> None:
+    def queue_packet(self, packet: cpx.Packet, due: float = 0.0) -> None:
         if self.faults.drop and self.rng.random() < self.faults.drop:
             self.counters["dropped_out"] += 1
             return
-        self.outbox.append(self.encode(packet))
+        self.outbox.append((due, self.encode(packet)))
 
-    def flush(self) -> None:
+    def next_due(self) -> float | None:
+        return self.outbox[0][0] if self.outbox else None
+
+    def flush(self, now: float | None = None) -> None:
+        """Send what is due, in order (UART: one packet per FF 00 from the host)."""
+        now = time.monotonic() if now is None else now
         if self.framing == "tcp":
-            if self.outbox:
-                self.send_bytes(b"".join(self.outbox))
-                self.outbox.clear()
+            ready = []
+            while self.outbox and self.outbox[0][0] <= now:
+                ready.append(self.outbox.popleft()[1])
+            if ready:
+                self.send_bytes(b"".join(ready))
             return
-        while self.outbox and self.in_sync and self.host_ready:
-            self.send_bytes(self.outbox.popleft())
+        while self.outbox and self.outbox[0][0] <= now and self.in_sync and self.host_ready:
+            self.send_bytes(self.outbox.popleft()[1])
             self.host_ready = False
 
     def tick(self, now: float) -> None:
@@ -152,7 +159,12 @@ class Session:
         if not self.in_sync and now - self.last_sync >= SYNC_INTERVAL_S:
             self.send_bytes(cpx.UART_ACK)
             self.last_sync = now
-        self.flush()
+        self.flush(now)
+
+    def wait_s(self, longest: float) -> float:
+        """How long the serving loop may block before something is due."""
+        due = self.next_due()
+        return longest if due is None else max(0.0, min(longest, due - time.monotonic()))
 
 
 class Emulator:
@@ -204,8 +216,9 @@ class Emulator:
         session = self.session("tcp", client.sendall)
         self.firmware.on_wifi_ctrl(b"\x32\x01")
         try:
-            while not self.stop_event.is_set() and not session.closed:
-                ready, _, _ = select.select([client, server], [], [], 0.1)
+            while not self.stop_event.is_set() and not (session.closed and not session.outbox):
+                ready, _, _ = select.select([client, server], [], [], session.wait_s(0.1))
+                session.tick(time.monotonic())
                 if server in ready:  # the ESP32 takes one client at a time: turn others away
                     other, _ = server.accept()
                     other.close()
@@ -243,7 +256,7 @@ class Emulator:
         session = self.session("uart", lambda data: os.write(main_fd, data))
         try:
             while not self.stop_event.is_set() and not session.closed:
-                ready, _, _ = select.select([main_fd], [], [], 0.02)
+                ready, _, _ = select.select([main_fd], [], [], session.wait_s(0.02))
                 if ready:
                     try:
                         data = os.read(main_fd, 65536)
@@ -275,6 +288,10 @@ class InProcessTransport:
         self.session.on_bytes(data)
 
     def read(self, timeout_s: float) -> bytes:
+        due = self.session.next_due()
+        if not self.inbox and due is not None and due - time.monotonic() <= timeout_s:
+            time.sleep(max(0.0, due - time.monotonic()))  # the device is still computing
+        self.session.flush()
         if self.inbox:
             data = bytes(self.inbox)
             self.inbox.clear()
@@ -293,6 +310,9 @@ class InProcessTransport:
 
     def reopen(self) -> "InProcessTransport":
         return InProcessTransport(self.emulator)
+
+    def idle(self) -> bool:
+        return not self.inbox and self.session.next_due() is None
 
 
 def parse_listen(listen: str, allow_remote: bool = False) -> tuple[str, str, int]:

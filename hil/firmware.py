@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import math
 import time
-import zlib
 from collections import Counter
 from dataclasses import dataclass
 
@@ -207,7 +206,8 @@ class Firmware:
         if not assembly.complete:
             return []
         self.assembly = None
-        if zlib.crc32(assembly.data) != assembly.header.crc32:
+        h = assembly.header
+        if p.frame_crc(h.seq, h.t_us, h.width, h.height, assembly.data) != h.crc32:
             return self.error(p.ErrorCode.CRC, "frame CRC-32 mismatch; resend the frame", assembly.header.seq)
         return self.compute(assembly.header, assembly.data)
 

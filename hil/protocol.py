@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import struct
+import zlib
 from dataclasses import dataclass, field
 from typing import ClassVar
 
@@ -138,6 +139,13 @@ class Frame(Message):
     height: int
     size: int
     crc32: int
+
+
+def frame_crc(seq: int, t_us: int, width: int, height: int, data: bytes) -> int:
+    """FRAME's crc32: CRC-32 (zlib) of its own fields <IQHHI (seq .. size), then the frame
+    bytes, so that a damaged header fails the check as damaged pixels do."""
+    fields = struct.pack("<IQHHI", seq, t_us, width, height, len(data))
+    return zlib.crc32(data, zlib.crc32(fields))
 
 
 @dataclass(frozen=True)

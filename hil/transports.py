@@ -1,8 +1,9 @@
 """Byte transports to a device.  They move bytes and do no framing (that is hil.cpx).
 
 Each has ``write(data)``, ``read(timeout_s) -> bytes`` (b"" when nothing came in time),
-``close()``, and a ``framing`` of "tcp" or "uart" that says which CPX framing its peer
-speaks.  ``read`` raises LinkClosed when the peer has gone.
+``close()``, ``reopen()``, ``idle()`` (True when nothing can arrive until we write: only
+an in-process peer can promise that), and a ``framing`` of "tcp" or "uart" that says
+which CPX framing its peer speaks.  ``read`` raises LinkClosed when the peer has gone.
 """
 
 from __future__ import annotations
@@ -59,6 +60,9 @@ class SocketTransport:
     def reopen(self) -> "SocketTransport":
         return SocketTransport(*self.address)
 
+    def idle(self) -> bool:
+        return False
+
 
 class SerialTransport:
     """A serial port through pyserial (a USB-UART adapter, or a pseudo-terminal)."""
@@ -112,12 +116,15 @@ class SerialTransport:
     def reopen(self) -> "SerialTransport":
         return SerialTransport(self.port, self.baud)
 
+    def idle(self) -> bool:
+        return False
+
 
 class SpyTransport:
     """Wraps another transport and hex-logs every byte, in the style of pyserial's spy://."""
 
-    def __init__(self, inner, out: TextIO = sys.stderr) -> None:
-        self.inner, self.out = inner, out
+    def __init__(self, inner, out: TextIO | None = None) -> None:
+        self.inner, self.out = inner, out  # None: whatever sys.stderr is when a byte moves
         self.framing = inner.framing
         self.started = time.monotonic()
 
@@ -126,7 +133,7 @@ class SpyTransport:
         for i in range(0, len(data), 16):
             row = data[i:i + 16]
             text = "".join(chr(b) if 32 <= b < 127 else "." for b in row)
-            print(f"{t:10.6f} {direction} {i:06x}  {row.hex(' '):<47}  {text}", file=self.out)
+            print(f"{t:10.6f} {direction} {i:06x}  {row.hex(' '):<47}  {text}", file=self.out or sys.stderr)
 
     def write(self, data: bytes) -> None:
         self.log("TX", data)
@@ -143,3 +150,6 @@ class SpyTransport:
 
     def reopen(self) -> "SpyTransport":
         return SpyTransport(self.inner.reopen(), self.out)
+
+    def idle(self) -> bool:
+        return self.inner.idle()

@@ -86,9 +86,11 @@ def device_for_url(url: str) -> Device:
     if scheme == "tcp":
         if not parts.hostname or parts.port is None:
             raise bad(url, "needs a host and a port", scheme)
-        return Device(SocketTransport(parts.hostname, parts.port), **link_options(url, scheme, opts))
+        link = link_options(url, scheme, opts)  # all options checked before any connection
+        return Device(SocketTransport(parts.hostname, parts.port), **link)
     path = (parts.netloc + parts.path) or ""
     if not path:
         raise bad(url, "needs a device path", scheme)
     baud = number(url, scheme, opts, "baud", int, 576000)
-    return Device(SerialTransport(path, baud), **link_options(url, scheme, opts))
+    link = link_options(url, scheme, opts)
+    return Device(SerialTransport(path, baud), **link)

@@ -13,9 +13,12 @@ from reference import Camera, Scene, approach, flight
 F_PX = Camera().f_px
 
 
-def thesis_frames(n: int, seed: int = 0, size: int = 160) -> list[np.ndarray]:
+def thesis_frames(n: int, seed: int = 0, size: int = 160, depth_m: float = 1.0, vz_m_s: float = 3.0) -> list[np.ndarray]:
+    """n frames at 100 FPS of a vertical approach (thesis ceiling and noise)."""
     scene = Scene(camera=Camera(width=size, height=size))
-    return [f for _, f, _ in flight(scene, approach(1.0, (0.0, 0.0, 3.0)), 100, seed=seed, n_frames=n)]
+    frames = [f for _, f, _ in flight(scene, approach(depth_m, (0.0, 0.0, vz_m_s)), 100, seed=seed, n_frames=n)]
+    assert len(frames) == n, "the approach reaches the ceiling before n frames"
+    return frames
 
 
 @contextmanager

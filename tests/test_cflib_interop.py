@@ -8,7 +8,6 @@ construction, and it takes enums, not ints.
 from __future__ import annotations
 
 import queue
-import zlib
 
 import numpy as np
 import pytest
@@ -50,7 +49,7 @@ class CflibClient:
         results = []
         for seq, frame in enumerate(frames):
             data = frame.tobytes()
-            self.send(p.Frame(seq, seq * 10_000, 160, 160, len(data), zlib.crc32(data)))
+            self.send(p.Frame(seq, seq * 10_000, 160, 160, len(data), p.frame_crc(seq, seq * 10_000, 160, 160, data)))
             for offset in range(0, len(data), self.chunk_bytes):
                 self.send(p.Chunk(seq, offset, data[offset:offset + self.chunk_bytes]))
             result = self.receive()
@@ -121,7 +120,7 @@ def test_results_reach_cflibs_crtp_tcp_driver_on_the_app_channel(frames):
             received = []
             for seq, frame in enumerate(frames[:3]):
                 data = frame.tobytes()
-                client.send(p.Frame(seq, seq * 10_000, 160, 160, len(data), zlib.crc32(data)))
+                client.send(p.Frame(seq, seq * 10_000, 160, 160, len(data), p.frame_crc(seq, seq * 10_000, 160, 160, data)))
                 for offset in range(0, len(data), 1010):
                     client.send(p.Chunk(seq, offset, data[offset:offset + 1010]))
                 packet = driver.receive_packet(CFLIB_TIMEOUT_S)
