@@ -18,6 +18,7 @@ Every frame sent ends as an ``Answer``: a result, or an explicit loss with its r
 from __future__ import annotations
 
 import math
+import struct
 import time
 from dataclasses import dataclass, field
 
@@ -27,6 +28,7 @@ from hil import cpx, protocol as p
 from hil.transports import LinkClosed
 
 
+CHUNK_FIELDS = struct.Struct("<" + p.Chunk.FORMAT)
 RESENDABLE = (p.ErrorCode.CRC, p.ErrorCode.MALFORMED, p.ErrorCode.BUSY, p.ErrorCode.SHAPE)
 
 
@@ -97,12 +99,14 @@ class Device:
             self.peer_ready = False
 
     def sync_uart(self) -> None:
-        """Wait for the device's FF 00 beacon and echo it (UART start-up)."""
+        """UART start-up: wait for the device's FF 00 and echo it.  A device already in
+        sync with an earlier host does not beacon, so offer FF 00 every 100 ms too."""
         deadline = time.monotonic() + max(1.0, 4 * self.timeout_s)
         while not self.in_sync:
             if time.monotonic() >= deadline:
                 raise LinkClosed("no FF 00 from the device on the UART; is it running?")
-            self.pump(deadline - time.monotonic())
+            self.transport.write(cpx.UART_ACK)
+            self.pump(min(0.1, deadline - time.monotonic()))
 
     def pump(self, timeout_s: float) -> bool:
         """Read what arrives within timeout_s into ``inbox``; True if anything came."""
@@ -210,10 +214,11 @@ class Device:
         t_us = int(round(t_s * 1e6))
         messages = [] if ranges is not None else [
             p.Frame(seq, t_us, width, height, len(data), p.frame_crc(seq, t_us, width, height, data)).encode()]
+        prefix = bytes([p.Chunk.TYPE, p.PROTOCOL_VERSION])  # CHUNK, packed directly: the hot path
         for start, length in ranges if ranges is not None else [(0, len(data))]:
             for offset in range(start, start + length, self.chunk_bytes):
                 end = min(offset + self.chunk_bytes, start + length)
-                messages.append(p.Chunk(seq, offset, data[offset:end]).encode())
+                messages.append(prefix + CHUNK_FIELDS.pack(seq, offset) + data[offset:end])
         return messages
 
     def process(self, frame: np.ndarray, seq: int, t_s: float) -> Answer:

@@ -69,16 +69,19 @@ class Packet:
         return bytes([byte0, (CPX_VERSION << 6) | (int(self.function) & 0x3F)])
 
 
+TARGETS = {t.value: t for t in Target}
+FUNCTIONS = {f.value: f for f in Function}
+
+
 def parse_header(header: bytes, data: bytes) -> Packet | str:
     """A Packet, or a one-line reason why the header is not valid."""
     byte0, byte1 = header[0], header[1]
     if byte1 >> 6 != CPX_VERSION:
         return f"CPX version {byte1 >> 6}"
-    try:
-        return Packet(Target(byte0 & 7), Target((byte0 >> 3) & 7), Function(byte1 & 0x3F), bytes(data),
-                      bool(byte0 & 0x40))
-    except ValueError as error:
-        return f"bad header: {error}"
+    destination, source, function = TARGETS.get(byte0 & 7), TARGETS.get((byte0 >> 3) & 7), FUNCTIONS.get(byte1 & 0x3F)
+    if destination is None or source is None or function is None:
+        return f"bad header {bytes(header).hex()}: unknown target or function"
+    return Packet(destination, source, function, bytes(data), bool(byte0 & 0x40))
 
 
 # ---------------------------------------------------------------------------------- TCP

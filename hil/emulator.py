@@ -76,6 +76,8 @@ class Session:
     def on_bytes(self, data: bytes) -> None:
         for event in self.decoder.feed(data):
             if event is cpx.ACK:
+                if self.framing == "uart" and self.in_sync and self.host_ready and not self.outbox:
+                    self.send_bytes(cpx.UART_ACK)  # an FF 00 we did not wait for: a host (re)starting sync
                 self.in_sync, self.host_ready = True, True
                 continue
             if event is cpx.CORRUPT:
@@ -206,24 +208,22 @@ class Emulator:
                 ready, _, _ = select.select([server], [], [], 0.1)
                 if ready:
                     client, _ = server.accept()
-                    self.serve_client(client, server)
+                    self.serve_client(client)
         finally:
             server.close()
 
-    def serve_client(self, client: socket.socket, server: socket.socket) -> None:
+    def serve_client(self, client: socket.socket) -> None:
         self.counters["connections"] += 1
         client.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         session = self.session("tcp", client.sendall)
         self.firmware.on_wifi_ctrl(b"\x32\x01")
         try:
             while not self.stop_event.is_set() and not (session.closed and not session.outbox):
-                ready, _, _ = select.select([client, server], [], [], session.wait_s(0.1))
+                # One client at a time, as the ESP32: others wait in the listen backlog
+                # until this one leaves.
+                ready, _, _ = select.select([client], [], [], session.wait_s(0.1))
                 session.tick(time.monotonic())
-                if server in ready:  # the ESP32 takes one client at a time: turn others away
-                    other, _ = server.accept()
-                    other.close()
-                    self.counters["refused_busy"] += 1
-                if client in ready:
+                if ready:
                     data = client.recv(65536)
                     if not data:
                         break

@@ -20,6 +20,7 @@ arrives meanwhile is refused with ERROR BUSY.
 from __future__ import annotations
 
 import math
+import struct
 import time
 from collections import Counter
 from dataclasses import dataclass
@@ -34,6 +35,9 @@ DEVICE_NAME = b"tauhil-emulator"
 CAPABILITIES = (p.Capability.THESIS | p.Capability.CENTERED | p.Capability.REFINE | p.Capability.SUMS
                 | p.Capability.CRTP_RESULTS | p.Capability.TIMING_MODEL)
 MAX_REFINE, MAX_STRIDE = 8, 64
+CHUNK_PREFIX = bytes([p.Chunk.TYPE, p.PROTOCOL_VERSION])
+CHUNK_FIELDS = struct.Struct("<" + p.Chunk.FORMAT)
+CHUNK_HEADER_BYTES = 2 + CHUNK_FIELDS.size
 
 
 @dataclass(frozen=True)
@@ -69,7 +73,7 @@ class Assembly:
     def __init__(self, header: p.Frame) -> None:
         self.header = header
         self.data = bytearray(header.size)
-        self.have = np.zeros(header.size, dtype=bool)
+        self.have = bytearray(header.size)  # 1 where a byte has arrived
         self.count = 0
 
     def add(self, offset: int, data: bytes) -> bool:
@@ -77,8 +81,8 @@ class Assembly:
         if end > self.header.size:
             return False
         self.data[offset:end] = data
-        self.count += len(data) - int(np.count_nonzero(self.have[offset:end]))
-        self.have[offset:end] = True
+        self.count += len(data) - self.have.count(1, offset, end)
+        self.have[offset:end] = b"\x01" * len(data)
         return True
 
     @property
@@ -87,9 +91,16 @@ class Assembly:
 
     def missing(self) -> tuple[tuple[int, int], ...]:
         """Up to MAX_RANGES (offset, length) runs of bytes not yet received."""
-        edges = np.flatnonzero(np.diff(np.concatenate(([True], self.have, [True])).astype(np.int8)))
-        starts, ends = edges[0::2], edges[1::2]
-        return tuple((int(a), int(b - a)) for a, b in zip(starts, ends))[:p.MAX_RANGES]
+        ranges, pos = [], 0
+        while len(ranges) < p.MAX_RANGES:
+            start = self.have.find(0, pos)
+            if start < 0:
+                break
+            end = self.have.find(1, start)
+            end = len(self.have) if end < 0 else end
+            ranges.append((start, end - start))
+            pos = end
+        return tuple(ranges)
 
 
 class Filter:
@@ -144,6 +155,11 @@ class Firmware:
         return [p.Error(code, seq, text).encode()]
 
     def handle(self, payload: bytes) -> list[bytes]:
+        if payload[:2] == CHUNK_PREFIX and len(payload) >= CHUNK_HEADER_BYTES and self.kernel is not None:
+            # The hot path (a frame is ~26 chunks over TCP): no message object for CHUNK.
+            seq, offset = CHUNK_FIELDS.unpack_from(payload, 2)
+            self.counters["chunk"] += 1
+            return self.add_chunk(seq, offset, payload[CHUNK_HEADER_BYTES:])
         message = p.decode(payload)
         if isinstance(message, p.DecodeError):
             self.counters["malformed"] += 1
@@ -159,7 +175,7 @@ class Firmware:
         if isinstance(message, p.Frame):
             return self.start_frame(message)
         if isinstance(message, p.Chunk):
-            return self.add_chunk(message)
+            return self.add_chunk(message.seq, message.offset, message.tail)
         if isinstance(message, p.Query):
             return self.query(message.seq)
         return self.error(p.ErrorCode.UNKNOWN_TYPE, f"{type(message).__name__} is not for the device")
@@ -196,13 +212,13 @@ class Firmware:
         self.assembly = Assembly(header)
         return []
 
-    def add_chunk(self, chunk: p.Chunk) -> list[bytes]:
+    def add_chunk(self, seq: int, offset: int, data: bytes) -> list[bytes]:
         assembly = self.assembly
-        if assembly is None or chunk.seq != assembly.header.seq:
+        if assembly is None or seq != assembly.header.seq:
             self.counters["stray_chunk"] += 1
             return []  # a chunk of a frame we are not assembling (refused, or already done)
-        if not assembly.add(chunk.offset, chunk.tail):
-            return self.error(p.ErrorCode.MALFORMED, f"chunk at {chunk.offset} overruns the frame", chunk.seq)
+        if not assembly.add(offset, data):
+            return self.error(p.ErrorCode.MALFORMED, f"chunk at {offset} overruns the frame", seq)
         if not assembly.complete:
             return []
         self.assembly = None

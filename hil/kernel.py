@@ -104,38 +104,53 @@ class Kernel:
     def __init__(self, config: KernelConfig) -> None:
         self.config = config
         self.rows, self.cols = lattice(config.height, config.stride), lattice(config.width, config.stride)
+        self.n_samples = len(range(self.rows.start, self.rows.stop, self.rows.step)) * \
+            len(range(self.cols.start, self.cols.stop, self.cols.step))
         self.x2 = (2 * np.arange(config.width, dtype=np.int32) - (config.width - 1))[self.cols][None, :]
         self.y2 = (2 * np.arange(config.height, dtype=np.int32) - (config.height - 1))[self.rows][:, None]
         gradient_units = 8.0 * 255.0 * (2.0 if config.scheme == "centered" else 1.0)
+        # Largest |gx|, |G2| and |dI| this configuration can produce (module docstring),
+        # and whether every product and partial sum then stays below 2^53, where float64
+        # integer arithmetic is exact.
+        max_gradient = 4 * 255 * (2 if config.scheme == "centered" else 1)
+        max_g2 = (config.width - 1 + config.height - 1) * max_gradient
+        max_d = 255 * Q8 if config.refine else 255
+        self.exact_in_float64 = max_g2 * max(max_g2, max_d) * self.n_samples < 2**53
         self.d = np.array([config.f_px, config.f_px, 0.5], dtype=np.float32) / np.float32(gradient_units)
-
-    @property
-    def n_samples(self) -> int:
-        return len(range(self.rows.start, self.rows.stop, self.rows.step)) * \
-            len(range(self.cols.start, self.cols.stop, self.cols.step))
 
     # -- integer steps -------------------------------------------------------------
 
     def sobel(self, frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Integer Sobel (no 1/8) at the samples: (gx, gy) int16."""
+        """Integer Sobel (no 1/8) at the samples: (gx, gy) int16.
+
+        Separable, as firmware would do it: [-1 0 1] across, then [1 2 1] = [1 1]*[1 1] along.
+        """
         rows, cols = self.rows, self.cols
-        f = frame.astype(np.int16)
         up, mid, down = shifted(rows, -1), rows, shifted(rows, 1)
         left, centre, right = shifted(cols, -1), cols, shifted(cols, 1)
-        gx = (f[up, right] + 2 * f[mid, right] + f[down, right]) - (f[up, left] + 2 * f[mid, left] + f[down, left])
-        gy = (f[down, left] + 2 * f[down, centre] + f[down, right]) - (f[up, left] + 2 * f[up, centre] + f[up, right])
+        across = np.subtract(frame[:, right], frame[:, left], dtype=np.int16)
+        pairs = across[:-1] + across[1:]
+        gx = pairs[up] + pairs[mid]
+        along = np.subtract(frame[down, :], frame[up, :], dtype=np.int16)
+        pairs = along[:, :-1] + along[:, 1:]
+        gy = pairs[:, left] + pairs[:, centre]
         return gx, gy
 
     def sums(self, gx: np.ndarray, gy: np.ndarray, d_intensity: np.ndarray, mask=None) -> np.ndarray:
         """The nine int64 sums of a'' = [gx, gy, G2] with dI; masked samples count zero."""
-        g2 = self.x2 * gx.astype(np.int32) + self.y2 * gy.astype(np.int32)
-        terms = [gx.astype(np.int64), gy.astype(np.int64), g2.astype(np.int64)]
-        d = d_intensity.astype(np.int64)
+        # The firmware accumulates in int64.  The emulator takes float64 dot products
+        # instead where that is provably exact (see exact_in_float64), which is faster here.
+        kind = np.float64 if self.exact_in_float64 else np.int64
+        u, v = gx.astype(kind), gy.astype(kind)
+        w = self.x2.astype(kind) * u
+        w += self.y2.astype(kind) * v  # G2
+        d = d_intensity.astype(kind)
         if mask is not None:
-            terms = [t * mask for t in terms]
-        u, v, w = terms
-        return np.array([(u * u).sum(), (u * v).sum(), (u * w).sum(), (v * v).sum(), (v * w).sum(),
-                         (w * w).sum(), (u * d).sum(), (v * d).sum(), (w * d).sum()], dtype=np.int64)
+            u, v, w = u * mask, v * mask, w * mask
+        u, v, w, d = (t.reshape(-1) for t in (u, v, w, d))
+        sums = [np.dot(u, u), np.dot(u, v), np.dot(u, w), np.dot(v, v), np.dot(v, w), np.dot(w, w),
+                np.dot(u, d), np.dot(v, d), np.dot(w, d)]
+        return np.array(sums).astype(np.int64)
 
     # -- float32 solve ---------------------------------------------------------------
 
@@ -146,8 +161,7 @@ class Kernel:
         """
         s = sums.astype(np.float32)
         d = self.d
-        matrix = np.array([[s[0], s[1], s[2]], [s[1], s[3], s[4]], [s[2], s[4], s[5]]], dtype=np.float32)
-        matrix = matrix * d[:, None] * d[None, :]
+        matrix = s[[0, 1, 2, 1, 3, 4, 2, 4, 5]].reshape(3, 3) * d[:, None] * d[None, :]
         rhs = -(np.array([s[6], s[7], s[8]], dtype=np.float32) * d) / np.float32(255.0 * dt_s * intensity_units)
         return gauss_solve_f32(matrix, rhs)
 

@@ -8,6 +8,7 @@ message to bytes, decode bytes to a message or a DecodeError.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import struct
 import zlib
 from dataclasses import dataclass, field
@@ -61,13 +62,19 @@ class DecodeError:
     text: str
 
 
+@functools.lru_cache(maxsize=None)
+def field_names(cls) -> tuple[str, ...]:
+    """The fixed fields of a message class, in wire order (``tail`` is packed separately)."""
+    return tuple(f.name for f in dataclasses.fields(cls) if f.name != "tail")
+
+
 @dataclass(frozen=True)
 class Message:
     TYPE: ClassVar[int]
     FORMAT: ClassVar[str]  # struct format of the fixed fields after <BB type, version>
 
     def fields(self) -> tuple:
-        return tuple(getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "tail")
+        return tuple(getattr(self, name) for name in field_names(type(self)))
 
     def encode(self) -> bytes:
         return struct.pack("<BB" + self.FORMAT, self.TYPE, PROTOCOL_VERSION, *self.fields()) + self.tail_bytes()
