@@ -255,3 +255,43 @@ class ProtocolMachine(RuleBasedStateMachine):
 
 ProtocolMachine.TestCase.settings = settings(max_examples=25, stateful_step_count=20, deadline=None)
 test_protocol_state_machine = ProtocolMachine.TestCase
+
+
+def test_golden_check_against_a_running_emulator_passes():
+    proc = subprocess.Popen([sys.executable, "-m", "tauhil", "emulate", "--listen", "tcp://127.0.0.1:0"],
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        port = int(proc.stdout.readline().rsplit(":", 1)[1])
+        result = subprocess.run([sys.executable, "-m", "tauhil", "golden", "check", "--against",
+                                 f"tcp://127.0.0.1:{port}"], capture_output=True, text=True, timeout=300)
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert f"all 16 cases passed against tcp://127.0.0.1:{port}" in result.stdout
+
+
+def test_golden_check_against_the_emulator_fails_on_a_changed_kernel_sum(tmp_path):
+    import shutil
+
+    from golden import commands
+
+    shutil.copy(commands.GOLDEN_DIR / "cases.toml", tmp_path / "cases.toml")
+    shutil.copytree(commands.GOLDEN_DIR / "data", tmp_path / "data")
+    sums_path = tmp_path / "data" / "stride4" / "kernel_sums.npy"
+    sums = np.load(sums_path)
+    sums[2, 5] += 1  # one unit in Σ G2²: a device must match exactly
+    np.save(sums_path, sums)
+    result = subprocess.run([sys.executable, "-m", "tauhil", "golden", "check", "--against", "emulator://",
+                             "--case", "stride4", "--golden-dir", str(tmp_path)],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 1
+    assert "kernel_sums: 1 of 45 elements differ (max abs err 1" in result.stdout
+
+
+def test_unreachable_device_url_on_the_command_line_is_one_line():
+    result = subprocess.run([sys.executable, "-m", "tauhil", "golden", "check", "--against", "tcp://127.0.0.1:1"],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2
+    assert "cannot connect to tcp://127.0.0.1:1" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
