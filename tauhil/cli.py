@@ -68,6 +68,38 @@ def golden_paths(args: argparse.Namespace) -> dict:
     return {"cases_path": root / "cases.toml", "data_dir": root / "data"}
 
 
+def cmd_fly(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from studies import fly
+
+    if args.view:
+        raise UsageError("--view needs a display (MuJoCo's viewer); this machine has none (no DISPLAY)") \
+            if not os.environ.get("DISPLAY") else UsageError("--view is not available in this build")
+    options = fly.FlyOptions(device=args.device, fps=args.fps, pattern=args.pattern, period_m=args.L,
+                             speed_m_s=args.speed, angle_deg=args.angle, tau_cr_s=args.tau_cr, my_n_mm=args.my,
+                             estimator=args.estimator, trigger=args.trigger, start=args.start, d0_m=args.d0,
+                             noise_sigma=args.noise, seed=args.seed, out=Path(args.out), save_frames=args.save_frames)
+    options.check()
+    expected = max(1, int(round((0.6 - min(args.tau_cr, 0.6)) * args.fps)) + 1)
+    with tqdm(total=expected, desc="fly", unit="frame", file=sys.stderr, disable=args.quiet) as bar:
+        summary = fly.run(options, progress=bar.update)
+    run, accuracy = summary["run"], summary["accuracy"]
+    outcome = run["outcome"]
+    print(f"landing: {outcome['verdict']} ({outcome['pads_attached']} pads"
+          f"{', body contact' if outcome['body_contact'] else ''}{', rotor contact' if outcome['rotor_contact'] else ''})"
+          f", trigger at t = {run['trigger_s']:.3f} s (true tau {run['trigger_tau_true_s']:.3f} s)")
+    for who in ("reference", "device"):
+        stats = accuracy[who]
+        if stats.get("n"):
+            print(f"{who:>9} tau error ({accuracy['window']}): max {stats['max_abs_err_s']:.4f} s, "
+                  f"RMS {stats['rms_err_s']:.4f} s over {stats['n']} frames")
+    print(f"frames {run['frames']}, lost {run['frames_lost']}, device {run['device']}, "
+          f"real-time factor {run['real_time_factor']:.2f}")
+    print(f"wrote {Path(args.out) / 'frames.csv'}, summary.json, tau.png" + (", frames.npy" if args.save_frames else ""))
+    return 0
+
+
 def cmd_golden_generate(args: argparse.Namespace) -> int:
     from golden import commands
 
@@ -135,6 +167,35 @@ def build_parser() -> argparse.ArgumentParser:
     acc.add_argument("--quiet", action="store_true", help="no progress bar")
     acc.set_defaults(func=cmd_accuracy)
 
+    fly = commands.add_parser(
+        "fly", help="the main job: one closed-loop flight at the ceiling, device in the loop",
+        description="Fly a simulated Crazyflie (MuJoCo) at a textured ceiling.  Each rendered frame goes over the "
+                    "real CPX protocol to the device (default: the built-in emulator on a loopback port) and is "
+                    "estimated by the reference on the host too; the chosen tau triggers the flip.  Writes "
+                    "frames.csv, summary.json and tau.png to --out.  Defaults are the thesis's conditions.")
+    fly.add_argument("--device", metavar="URL", help="device URL (emulator://, tcp://HOST:PORT, serial://PATH, "
+                                                     "spy://URL); default: the built-in emulator over TCP")
+    fly.add_argument("--fps", type=positive_int, default=100, help="camera frame rate [1/s] (default 100)")
+    fly.add_argument("--pattern", choices=["sine", "checker"], default="sine", help="ceiling pattern")
+    fly.add_argument("--L", type=float, default=0.25, help="sine period, or checker square [m] (default 0.25)")
+    fly.add_argument("--speed", type=float, default=3.0, help="launch speed V [m/s] (default 3)")
+    fly.add_argument("--angle", type=float, default=90.0, help="flight angle above horizontal [deg] (default 90)")
+    fly.add_argument("--tau-cr", type=float, default=0.24, help="flip threshold tau_cr [s] (default 0.24)")
+    fly.add_argument("--my", type=float, default=8.0, help="flip moment My [N mm] (default 8)")
+    fly.add_argument("--estimator", choices=list(ESTIMATORS), default="thesis", help="estimator (default thesis)")
+    fly.add_argument("--trigger", choices=["device", "reference", "truth"], default="device",
+                     help="whose tau triggers the flip (default device)")
+    fly.add_argument("--start", choices=["tau0", "d0"], default="tau0",
+                     help="start 0.6 s of tau below the ceiling (tau0), or at depth --d0 (default tau0)")
+    fly.add_argument("--d0", type=float, default=2.0, help="start depth for --start d0 [m] (default 2)")
+    fly.add_argument("--noise", type=float, default=0.005, help="sensor noise sigma, fraction of full scale")
+    fly.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+    fly.add_argument("--out", default="runs/fly", metavar="DIR", help="run folder (default runs/fly)")
+    fly.add_argument("--save-frames", action="store_true", help="also write frames.npy")
+    fly.add_argument("--view", action="store_true", help="watch in MuJoCo's viewer (needs a display)")
+    fly.add_argument("--quiet", action="store_true", help="no progress bar")
+    fly.set_defaults(func=cmd_fly)
+
     emu = commands.add_parser(
         "emulate", help="run the mock AI-deck: the device protocol over TCP (as the ESP32) or a pty (UART)",
         description="Serve an emulated AI-deck until Ctrl-C or SIGTERM.  Over TCP it acts as the deck's ESP32 "
@@ -190,7 +251,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("tauhil: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
-    except (ValueError, OSError) as error:
+    except (ValueError, OSError, RuntimeError) as error:
         if os.environ.get("TAUHIL_DEBUG"):
             raise
         print(f"tauhil {args.command}: error: {error}", file=sys.stderr)

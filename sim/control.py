@@ -1,0 +1,69 @@
+"""Control: a geometric velocity-tracking controller, the rotor mixer and the motor lag.
+
+Before the flip the controller holds the launch velocity (gains from sim.params):
+
+    F = m g z + K (v_d - v)                    [N], K = diag(KD_XY, KD_XY, KD_Z) N/(m/s)
+    b3_d = F/|F|, yaw 0;  e_R = vee(R_dᵀ R - Rᵀ R_d)/2
+    M = -R_KP e_R - R_KD ω                     [N m];  thrust T = F · (R z)
+
+(the KP gains act on position error, which velocity tracking does not use.)  The mixer
+turns (T, Mx, My, Mz) into four rotor thrusts, each clipped to [0, MAX_THRUST_N]; the
+flip asks for a pitch moment with no collective thrust, which the mixer can only
+approximate with thrusts >= 0, as on the real vehicle.  Rotors follow their commands
+with a first-order lag of 0.05 s rising and 0.15 s falling.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sim import params as P
+
+# Rotor layout (sim/model.py): positions (±ARM, ±ARM), spin alternating.
+ROTOR_XY = np.array([(1, 1), (-1, 1), (-1, -1), (1, -1)], dtype=float) * P.ARM_M
+ROTOR_SPIN = np.array([1.0, -1.0, 1.0, -1.0])
+# Rows: thrust T, Mx = Σ y f, My = -Σ x f, Mz = -Σ spin k f (the drag torque's sign in model.py).
+MIX = np.vstack([np.ones(4), ROTOR_XY[:, 1], -ROTOR_XY[:, 0], -ROTOR_SPIN * P.TORQUE_RATIO_M])
+UNMIX = np.linalg.inv(MIX)
+
+
+def rotor_thrusts(thrust_n: float, moment_n_m) -> np.ndarray:
+    """Per-rotor thrusts [N] for a collective thrust and body moment, clipped to the motors' range."""
+    wanted = UNMIX @ np.array([thrust_n, *moment_n_m])
+    return np.clip(wanted, 0.0, P.MAX_THRUST_N)
+
+
+def vee(m: np.ndarray) -> np.ndarray:
+    return np.array([m[2, 1], m[0, 2], m[1, 0]])
+
+
+def velocity_control(rotation: np.ndarray, velocity: np.ndarray, body_rates: np.ndarray,
+                     velocity_wanted: np.ndarray) -> tuple[float, np.ndarray]:
+    """(collective thrust [N], body moment [N m]) that track ``velocity_wanted`` [m/s]."""
+    gains = np.array([P.KD_XY, P.KD_XY, P.KD_Z])
+    force = np.array([0.0, 0.0, P.MASS_KG * P.GRAVITY_M_S2]) + gains * (velocity_wanted - velocity)
+    b3 = force / np.linalg.norm(force)
+    b1_yaw = np.array([1.0, 0.0, 0.0])
+    b2 = np.cross(b3, b1_yaw)
+    b2 /= np.linalg.norm(b2)
+    wanted = np.column_stack([np.cross(b2, b3), b2, b3])
+    e_r = 0.5 * vee(wanted.T @ rotation - rotation.T @ wanted)
+    moment = -P.R_KP * e_r - P.R_KD * body_rates
+    return float(force @ rotation[:, 2]), moment
+
+
+def flip_moment(my_n_mm: float) -> np.ndarray:
+    """The flip's body moment [N m] for My [N mm] (the original's (0, -My 1e-3, 0) * 2)."""
+    return np.array([0.0, -my_n_mm * P.FLIP_MOMENT_SCALE, 0.0])
+
+
+class Motors:
+    """Four rotors with first-order lag: thrust [N] approaches the command at 1/tau."""
+
+    def __init__(self, initial_n: float = 0.0) -> None:
+        self.thrust_n = np.full(4, initial_n)
+
+    def step(self, command_n: np.ndarray, dt_s: float) -> np.ndarray:
+        tau = np.where(command_n > self.thrust_n, P.MOTOR_TAU_UP_S, P.MOTOR_TAU_DOWN_S)
+        self.thrust_n = self.thrust_n + (command_n - self.thrust_n) * (1.0 - np.exp(-dt_s / tau))
+        return self.thrust_n

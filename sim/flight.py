@@ -1,0 +1,167 @@
+"""One flight at the ceiling: launch, approach under velocity control, flip, perch.
+
+``fly(config, tau_source)`` steps MuJoCo at 0.5 ms.  Every ``steps_per_frame`` steps it
+renders a frame and asks ``tau_source(frame, t_s, truth)`` for the tau that drives the
+trigger (ground truth, the reference on the host, or a device).  When that tau is at or
+below tau_cr while climbing faster than 0.5 m/s, the controller stops tracking velocity
+and the rotors make the flip moment My, each within [0, max thrust]; the moment stops
+at the first pad contact, after which the motors are cut.  Frames stop at the trigger:
+after it the camera turns away from the ceiling.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable
+
+import mujoco
+import numpy as np
+
+from reference import Camera
+from sim import params as P
+from sim.camera import CameraModel, CameraTruth, camera_truth
+from sim.control import Motors, flip_moment, rotor_thrusts, velocity_control
+from sim.landing import Outcome, Perching
+from sim.model import CeilingPattern, build
+
+TRIGGER_MIN_VZ_M_S = 0.5
+SETTLE_S = 0.6  # simulated time after the first contact before the outcome is read
+MAX_TIME_S = 4.0
+
+
+@dataclass(frozen=True)
+class FlightConfig:
+    """A flight's conditions.  Units: m, s, m/s, degrees, N mm."""
+
+    pattern: CeilingPattern = field(default_factory=CeilingPattern)
+    ceiling_m: float = P.CEILING_HEIGHT_M
+    fps: int = 100
+    speed_m_s: float = 3.0
+    angle_deg: float = 90.0  # flight angle above the horizontal
+    tau_cr_s: float = 0.15
+    my_n_mm: float = 5.0
+    start: str = "tau0"  # "tau0": tau0 = 0.6 s below the ceiling (SPEC §4); "d0": depth d0_m
+    d0_m: float = 2.0
+    noise_sigma: float = 0.005
+    seed: int = 0
+    camera: Camera = field(default_factory=Camera)
+
+    def __post_init__(self) -> None:
+        if not (self.speed_m_s > 0 and math.isfinite(self.speed_m_s)):
+            raise ValueError(f"speed must be > 0 m/s, got {self.speed_m_s!r}")
+        if not 0 < self.angle_deg <= 90:
+            raise ValueError(f"flight angle must be in (0, 90] degrees, got {self.angle_deg!r}")
+        if self.start not in ("tau0", "d0"):
+            raise ValueError(f"start must be tau0 or d0, got {self.start!r}")
+        if self.start == "d0" and not 0 < self.d0_m < self.ceiling_m:
+            raise ValueError(f"d0 must be in (0, {self.ceiling_m}) m, got {self.d0_m!r}")
+        if not (self.tau_cr_s >= 0 and self.my_n_mm >= 0):
+            raise ValueError("tau_cr and My must be >= 0")
+        self.steps_per_frame  # validates fps
+
+    @property
+    def steps_per_frame(self) -> int:
+        """Physics steps per camera frame: the frame rate must be a whole number of them."""
+        steps = 1.0 / (self.fps * P.TIMESTEP_S) if self.fps > 0 else math.nan
+        if not (math.isfinite(steps) and abs(steps - round(steps)) < 1e-9 and round(steps) >= 1):
+            divisors = [f for f in range(1, 2001) if 2000 % f == 0 and f >= 10]
+            raise ValueError(f"fps {self.fps} is not a whole number of {P.TIMESTEP_S * 1e3:g} ms physics steps; "
+                             f"use one of {', '.join(map(str, divisors))}")
+        return int(round(steps))
+
+    @property
+    def velocity_m_s(self) -> np.ndarray:
+        a = math.radians(self.angle_deg)
+        return np.array([self.speed_m_s * math.cos(a), 0.0, self.speed_m_s * math.sin(a)])
+
+    @property
+    def start_depth_m(self) -> float:
+        """Depth of the camera below the ceiling at launch."""
+        return P.LAUNCH_TAU_S * self.velocity_m_s[2] if self.start == "tau0" else self.d0_m
+
+
+@dataclass(frozen=True)
+class FrameRecord:
+    index: int
+    t_s: float
+    truth: CameraTruth
+    tau_used_s: float  # what the trigger saw
+    frame: np.ndarray
+
+
+@dataclass
+class FlightResult:
+    outcome: Outcome
+    trigger_s: float = math.nan
+    trigger_tau_true_s: float = math.nan
+    sim_time_s: float = 0.0
+    n_frames: int = 0
+    trajectory: list[tuple[float, ...]] = field(default_factory=list)  # (t, x, y, z, qw, qx, qy, qz) per frame
+
+
+TauSource = Callable[[np.ndarray, float, CameraTruth], float]
+
+
+def truth_tau(frame: np.ndarray, t_s: float, truth: CameraTruth) -> float:
+    return truth.tau_s
+
+
+def fly(config: FlightConfig, tau_source: TauSource = truth_tau,
+        on_frame: Callable[[FrameRecord], None] | None = None,
+        should_stop: Callable[[], bool] | None = None) -> FlightResult:
+    """Fly once; ``on_frame`` sees every frame as it is taken."""
+    model = build(config.pattern, config.ceiling_m, config.camera)
+    data = mujoco.MjData(model)
+    start_z = config.ceiling_m - config.start_depth_m - P.CAMERA_Z_M
+    data.qpos[:3] = (0.0, 0.0, start_z)
+    data.qpos[3:7] = (1.0, 0.0, 0.0, 0.0)
+    data.qvel[:3] = config.velocity_m_s
+    mujoco.mj_forward(model, data)
+    perching = Perching(model, data, config.ceiling_m)
+    motors = Motors(P.hover_thrust_n())
+    rng = np.random.default_rng(config.seed)
+    result = FlightResult(perching.outcome)
+    steps_per_frame = config.steps_per_frame
+    triggered = flip_on = False
+    body = model.body("cf").id
+    with CameraModel(model, config.camera, config.noise_sigma, rng) as camera:
+        step = 0
+        while data.time < MAX_TIME_S:
+            if not triggered and step % steps_per_frame == 0:
+                truth = camera_truth(model, data, config.ceiling_m)
+                frame = camera.frame(data)
+                tau = tau_source(frame, float(data.time), truth)
+                record = FrameRecord(result.n_frames, float(data.time), truth, float(tau), frame)
+                result.n_frames += 1
+                result.trajectory.append((float(data.time), *map(float, data.qpos[:7])))
+                if on_frame is not None:
+                    on_frame(record)
+                if tau <= config.tau_cr_s and data.qvel[2] > TRIGGER_MIN_VZ_M_S:
+                    triggered = flip_on = True
+                    result.trigger_s, result.trigger_tau_true_s = float(data.time), truth.tau_s
+                if truth.depth_m <= 0.0 and not triggered:
+                    triggered = True  # flew into the ceiling without a trigger: the outcome says so
+                if should_stop is not None and should_stop():
+                    break
+            rotation = data.xmat[body].reshape(3, 3)
+            if not triggered:
+                thrust, moment = velocity_control(rotation, data.qvel[:3].copy(), data.qvel[3:6].copy(),
+                                                  config.velocity_m_s)
+                command = rotor_thrusts(thrust, moment)
+            elif flip_on:
+                command = rotor_thrusts(0.0, flip_moment(config.my_n_mm))
+            else:
+                command = np.zeros(4)
+            data.ctrl[:] = motors.step(command, P.TIMESTEP_S)
+            mujoco.mj_step(model, data)
+            step += 1
+            if perching.update(float(data.time)):
+                flip_on = False  # the moment stops at the first contact
+            first = perching.outcome.first_contact_s
+            if not math.isnan(first) and data.time - first >= SETTLE_S:
+                break
+            if triggered and data.qpos[2] < config.ceiling_m - 3.0:
+                break  # fell well clear of the ceiling
+    result.sim_time_s = float(data.time)
+    return result

@@ -1,0 +1,138 @@
+"""The MuJoCo scene: a Crazyflie 2.1 with Narrow-Long landing gear under a textured ceiling.
+
+``build(pattern, ceiling_m)`` returns the compiled model.  The MJCF is generated here
+from sim.params, so that every number has one source; the ceiling texture is made
+procedurally and handed to MuJoCo as an in-memory PNG.
+
+Texture (SPEC §6): one exact period of the pattern as an N x N tile, N = 1024, on a
+plane with ``texuniform="true"``, where one tile spans 2/texrepeat metres, so
+``texrepeat = 2/period``.  A texel is then 0.24 mm at L = 0.25 m, a quarter of a pixel's
+footprint at the closest frame (d = 0.1 m: 1.1 mm), so texture filtering does not limit
+accuracy.  Rendered values equal texel values: a headlight with ambient 1 and no
+diffuse or specular light, a material with no specular, and a linear colour space.
+"""
+
+from __future__ import annotations
+
+import struct
+import zlib
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from reference import Camera
+from sim import params as P
+
+TEXTURE_TEXELS = 1024
+
+
+@dataclass(frozen=True)
+class CeilingPattern:
+    """kind "sine" (period_m = L, thesis eqs 3.2-3.4) or "checker" (period_m = square side)."""
+
+    kind: str = "sine"
+    period_m: float = 0.25
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("sine", "checker"):
+            raise ValueError(f"pattern must be sine or checker, got {self.kind!r}")
+        if not self.period_m > 0:
+            raise ValueError(f"pattern period must be > 0 m, got {self.period_m!r}")
+
+    @property
+    def tile_m(self) -> float:
+        """World size of one texture tile: one sine period, or two checker squares."""
+        return self.period_m if self.kind == "sine" else 2.0 * self.period_m
+
+    def tile(self, n: int = TEXTURE_TEXELS) -> np.ndarray:
+        """One tile, (n, n) uint8, sampled at texel centres."""
+        u = (np.arange(n) + 0.5) / n
+        if self.kind == "sine":
+            s = 0.25 * (np.sin(2 * np.pi * u) + 1.0)
+            values = s[None, :] + s[:, None]
+        else:
+            half = u >= 0.5
+            values = (half[None, :] ^ half[:, None]).astype(float)
+        return np.rint(values * 255.0).astype(np.uint8)
+
+
+def png_grey(image: np.ndarray) -> bytes:
+    """A minimal 8-bit greyscale PNG (one IDAT, no filtering)."""
+    height, width = image.shape
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    raw = b"".join(b"\x00" + image[r].tobytes() for r in range(height))
+    header = struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b"")
+
+
+def vec(values) -> str:
+    return " ".join(f"{v:.6g}" for v in values)
+
+
+def mjcf(pattern: CeilingPattern, ceiling_m: float, fovy_deg: float) -> str:
+    inertia = vec(P.INERTIA_KG_M2)
+    rotors, legs, pads, equalities, actuators = [], [], [], [], []
+    for i, (sx, sy) in enumerate(((1, 1), (-1, 1), (-1, -1), (1, -1))):
+        x, y = sx * P.ARM_M, sy * P.ARM_M
+        spin = 1 if i % 2 == 0 else -1  # alternate spin: the drag torques cancel in hover
+        rotors.append(f'<geom name="rotor{i}" type="cylinder" size="{P.ROTOR_RADIUS_M} {P.ROTOR_HALF_HEIGHT_M}" '
+                      f'pos="{x} {y} {P.ROTOR_Z_M}" mass="0" rgba="0.2 0.2 0.2 0.4"/>'
+                      f'<site name="rotor{i}" pos="{x} {y} {P.ROTOR_Z_M}"/>')
+        actuators.append(f'<general name="motor{i}" site="rotor{i}" gear="0 0 1 0 0 {-spin * P.TORQUE_RATIO_M}" '
+                         f'ctrllimited="true" ctrlrange="0 {P.MAX_THRUST_N:.6g}"/>')
+        pivot, pad = P.LEG_PIVOTS_M[i], P.PAD_POSITIONS_M[i]
+        legs.append(f'<geom name="leg{i}" type="capsule" size="{P.LEG_RADIUS_M}" fromto="{vec(pivot)} {vec(pad)}" '
+                    f'mass="0" contype="0" conaffinity="0" rgba="0.6 0.6 0.6 1"/>')
+        pads.append(f'<geom name="pad{i}" type="sphere" size="{P.PAD_RADIUS_M}" pos="{vec(pad)}" mass="0" '
+                    f'rgba="0.9 0.3 0.1 1"/>')
+        equalities.append(f'<connect name="stick{i}" body1="cf" body2="world" anchor="{vec(pad)}" active="false" '
+                          f'solref="{P.EQUALITY_SOLREF}"/>')
+    repeat = 2.0 / pattern.tile_m
+    return f"""
+<mujoco model="crazyflie_ceiling">
+  <compiler angle="radian"/>
+  <option timestep="{P.TIMESTEP_S}" integrator="implicitfast" gravity="0 0 {-P.GRAVITY_M_S2}"/>
+  <visual>
+    <quality offsamples="0"/>
+    <headlight ambient="1 1 1" diffuse="0 0 0" specular="0 0 0"/>
+    <map znear="0.002"/>
+  </visual>
+  <asset>
+    <texture name="ceiling" type="2d" file="ceiling.png" colorspace="linear"/>
+    <material name="ceiling" texture="ceiling" texuniform="true" texrepeat="{repeat:.9g} {repeat:.9g}"
+              specular="0" shininess="0" reflectance="0" rgba="1 1 1 1"/>
+  </asset>
+  <default>
+    <geom solref="{P.CONTACT_SOLREF}" solimp="{P.CONTACT_SOLIMP}" condim="3" friction="1 0.005 0.0001"/>
+  </default>
+  <worldbody>
+    <geom name="ceiling" type="plane" size="20 20 0.1" pos="0 0 {ceiling_m}" quat="0 1 0 0" material="ceiling"/>
+    <body name="cf" pos="0 0 0.3">
+      <freejoint name="cf"/>
+      <inertial pos="0 0 0" mass="{P.MASS_KG}" diaginertia="{inertia}"/>
+      <geom name="body" type="box" size="{vec(P.BODY_HALF_SIZE_M)}" mass="0" rgba="0.1 0.1 0.1 1"/>
+      {"".join(rotors)}
+      {"".join(legs)}
+      {"".join(pads)}
+      <camera name="up" pos="0 0 {P.CAMERA_Z_M}" quat="0 1 0 0" fovy="{fovy_deg:.9g}"/>
+    </body>
+  </worldbody>
+  <equality>{"".join(equalities)}</equality>
+  <actuator>{"".join(actuators)}</actuator>
+</mujoco>
+"""
+
+
+def build(pattern: CeilingPattern = CeilingPattern(), ceiling_m: float = P.CEILING_HEIGHT_M,
+          camera: Camera = Camera()) -> mujoco.MjModel:
+    """The compiled model.  The camera's vertical field of view comes from ``camera``
+    (f and pixel size, SPEC §3); MuJoCo renders square pixels, so fovy fixes f_px."""
+    if not ceiling_m > 0:
+        raise ValueError(f"ceiling height must be > 0 m, got {ceiling_m!r}")
+    fovy_deg = float(np.degrees(2 * np.arctan(0.5 * camera.height * camera.pixel_m / camera.f_m)))
+    xml = mjcf(pattern, ceiling_m, fovy_deg)
+    return mujoco.MjModel.from_xml_string(xml, assets={"ceiling.png": png_grey(pattern.tile())})

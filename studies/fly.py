@@ -1,0 +1,297 @@
+"""``tauhil fly``: one closed-loop flight, with the device in the loop.
+
+Data flows one way: the MuJoCo scene renders each frame (sim), the frame goes over the
+real protocol to the device (hil: the built-in emulator on a loopback port by default,
+or any device URL), the reference estimates the same frame on the host (reference),
+the chosen tau drives the flip, and every frame is logged as it happens.
+
+Outputs, in the run folder (format in docs/RUNS.md):
+  frames.csv    one row per frame, written and flushed as the flight goes
+  summary.json  accuracy, the run, the landing outcome and provenance
+  tau.png       estimates against truth with a ±0.05 s band, and optical flow
+  frames.npy    the frames themselves, with save_frames
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import platform
+import threading
+import time
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, field
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+from hil import Device, device_for_url
+from hil.emulator import Emulator
+from reference import ESTIMATORS, Camera, Ema, estimate
+from sim.flight import FlightConfig, FrameRecord, fly
+from sim.model import CeilingPattern
+
+RUN_FORMAT_VERSION = 1
+TRIGGERS = ("device", "reference", "truth")
+TAU_WINDOW_S = 1.0
+TAU_BAND_S = 0.05
+EMA_ALPHA, TAU_CLAMP_S = 0.99, (0.0, 10.0)  # the original's filter (SPEC §2)
+DEFAULT_TAU_CR_S, DEFAULT_MY_N_MM = 0.24, 8.0  # four-leg with the truth trigger (README)
+
+CSV_COLUMNS = [
+    "index", "t_s", "depth_m", "vx_m_s", "vy_m_s", "vz_m_s", "tau_true_s", "of_x_true_per_s", "of_y_true_per_s",
+    "roll_rad", "pitch_rad", "yaw_rad", "p_rad_s", "q_rad_s", "r_rad_s", "t_ref_s", "tau_true_at_ref_s",
+    "ref_tau_s", "ref_of_x_per_s", "ref_of_y_per_s", "ref_valid", "ref_tau_filtered_s",
+    "dev_tau_s", "dev_of_x_per_s", "dev_of_y_per_s", "dev_valid", "dev_tau_filtered_s", "dev_compute_us",
+    "latency_ms", "retries", "loss", "tau_trigger_s",
+]
+
+
+@dataclass
+class FlyOptions:
+    device: str | None = None  # None: the built-in emulator on an ephemeral loopback port
+    fps: int = 100
+    pattern: str = "sine"
+    period_m: float = 0.25
+    speed_m_s: float = 3.0
+    angle_deg: float = 90.0
+    tau_cr_s: float = DEFAULT_TAU_CR_S
+    my_n_mm: float = DEFAULT_MY_N_MM
+    estimator: str = "thesis"
+    trigger: str = "device"
+    start: str = "tau0"
+    d0_m: float = 2.0
+    noise_sigma: float = 0.005
+    seed: int = 0
+    out: Path = field(default_factory=lambda: Path("runs/fly"))
+    save_frames: bool = False
+
+    def check(self) -> None:
+        if self.estimator not in ESTIMATORS:
+            raise ValueError(f"unknown estimator {self.estimator!r}; expected one of {', '.join(ESTIMATORS)}")
+        if self.trigger not in TRIGGERS:
+            raise ValueError(f"unknown trigger {self.trigger!r}; expected one of {', '.join(TRIGGERS)}")
+        if not self.period_m > 0:
+            raise ValueError(f"--L must be > 0 m, got {self.period_m}")
+
+    def flight_config(self) -> FlightConfig:
+        return FlightConfig(pattern=CeilingPattern(self.pattern, self.period_m), fps=self.fps,
+                            speed_m_s=self.speed_m_s, angle_deg=self.angle_deg, tau_cr_s=self.tau_cr_s,
+                            my_n_mm=self.my_n_mm, start=self.start, d0_m=self.d0_m, noise_sigma=self.noise_sigma,
+                            seed=self.seed)
+
+
+@contextmanager
+def built_in_emulator():
+    """The emulator on an ephemeral loopback port, in a thread: yields its tcp:// URL."""
+    emulator = Emulator()
+    server = emulator.bind_tcp("127.0.0.1", 0)
+    thread = threading.Thread(target=emulator.serve_tcp, args=(server,), daemon=True)
+    thread.start()
+    try:
+        yield f"tcp://127.0.0.1:{server.getsockname()[1]}"
+    finally:
+        emulator.stop()
+        thread.join(timeout=5)
+
+
+def number(value: float) -> str:
+    return "" if value is None else (f"{value:.9g}" if isinstance(value, float) else str(value))
+
+
+class FlightLog:
+    """frames.csv, written row by row and flushed, so an interrupted run keeps a valid log."""
+
+    def __init__(self, path: Path) -> None:
+        self.handle = path.open("w", newline="")
+        self.writer = csv.writer(self.handle)
+        self.writer.writerow(CSV_COLUMNS)
+        self.rows: list[dict] = []
+
+    def add(self, row: dict) -> None:
+        self.rows.append(row)
+        self.writer.writerow([number(row.get(c)) for c in CSV_COLUMNS])
+        self.handle.flush()
+
+    def close(self) -> None:
+        self.handle.close()
+
+
+def error_stats(rows: list[dict], key: str) -> dict:
+    """tau error statistics [s] of ``key`` against truth at t_ref, over frames with true tau < 1 s."""
+    errors = np.array([r[key] - r["tau_true_at_ref_s"] for r in rows
+                       if r.get(key) is not None and math.isfinite(r[key]) and 0 < r["tau_true_at_ref_s"] < TAU_WINDOW_S])
+    considered = sum(1 for r in rows if 0 < r["tau_true_at_ref_s"] < TAU_WINDOW_S and r["index"] > 0)
+    if errors.size == 0:
+        return {"n": 0, "n_window": considered}
+    return {"n": int(errors.size), "n_window": considered, "max_abs_err_s": float(np.max(np.abs(errors))),
+            "rms_err_s": float(np.sqrt(np.mean(errors ** 2))), "mean_err_s": float(np.mean(errors)),
+            "within_band_fraction": float(np.mean(np.abs(errors) <= TAU_BAND_S))}
+
+
+def versions() -> dict:
+    import mujoco
+
+    def version(name):
+        try:
+            return metadata.version(name)
+        except metadata.PackageNotFoundError:
+            return "unknown"
+
+    return {"tauhil": version("tauhil"), "numpy": np.__version__, "mujoco": mujoco.__version__,
+            "cflib": version("cflib"), "python": platform.python_version()}
+
+
+def run(options: FlyOptions | None = None, progress=None, **overrides) -> dict:
+    """Fly once and write the run folder; returns the summary.  ``progress(n)`` is told of frames."""
+    options = options or FlyOptions(**overrides)
+    options.check()
+    config = options.flight_config()  # validates the flight's numbers before anything starts
+    out = Path(options.out)
+    out.mkdir(parents=True, exist_ok=True)
+    settings = ESTIMATORS[options.estimator]
+    camera = Camera()
+    # The device is always in the loop, whatever drives the trigger, so that every run
+    # compares it with the reference.
+    with (built_in_emulator() if options.device is None else given(options.device)) as url:
+        device = device_for_url(url)
+        try:
+            device.info()
+            device.configure(camera.f_px, camera.width, camera.height, scheme=settings["scheme"],
+                             refine=settings["refine"], ema_alpha=EMA_ALPHA, tau_clamp_max_s=TAU_CLAMP_S[1])
+            return fly_logged(options, config, device, url, out, progress)
+        finally:
+            device.close()
+
+
+@contextmanager
+def given(url: str):
+    yield url
+
+
+def fly_logged(options: FlyOptions, config: FlightConfig, device: Device, url: str, out: Path, progress) -> dict:
+    settings = ESTIMATORS[options.estimator]
+    dt = 1.0 / options.fps
+    log = FlightLog(out / "frames.csv")
+    ref_filter = Ema(EMA_ALPHA, clamp=TAU_CLAMP_S)
+    state = {"prev": None, "prev_truth": None, "frames": [], "lost": 0}
+
+    def tau_source(frame: np.ndarray, t_s: float, truth) -> float:
+        k = len(state["frames"])
+        state["frames"].append(frame)
+        row = {"index": k, "t_s": t_s, "depth_m": truth.depth_m, "vx_m_s": truth.velocity_m_s[0],
+               "vy_m_s": truth.velocity_m_s[1], "vz_m_s": truth.velocity_m_s[2], "tau_true_s": truth.tau_s,
+               "of_x_true_per_s": truth.of_x_per_s, "of_y_true_per_s": truth.of_y_per_s,
+               "roll_rad": truth.attitude_rpy_rad[0], "pitch_rad": truth.attitude_rpy_rad[1],
+               "yaw_rad": truth.attitude_rpy_rad[2], "p_rad_s": truth.body_rates_rad_s[0],
+               "q_rad_s": truth.body_rates_rad_s[1], "r_rad_s": truth.body_rates_rad_s[2]}
+        # Truth at the instant the estimates refer to (the midpoint for the centred scheme).
+        midpoint = settings["scheme"] == "centered" and state["prev_truth"] is not None
+        row["t_ref_s"] = t_s - 0.5 * dt if midpoint else t_s
+        row["tau_true_at_ref_s"] = 0.5 * (truth.tau_s + state["prev_truth"].tau_s) if midpoint else truth.tau_s
+        if state["prev"] is not None:
+            result = estimate(state["prev"], frame, dt, **settings)
+            row.update(ref_tau_s=result.tau_s, ref_of_x_per_s=result.of_x_per_s, ref_of_y_per_s=result.of_y_per_s,
+                       ref_valid=int(result.valid))
+            row["ref_tau_filtered_s"] = ref_filter.update(result.tau_s)
+        answer = device.process(frame, k, t_s)
+        row.update(latency_ms=answer.latency_s * 1e3, retries=answer.retries, loss=answer.loss or "")
+        if answer.result is not None:
+            r = answer.result
+            row.update(dev_tau_s=r.tau_s, dev_of_x_per_s=r.of_x_per_s, dev_of_y_per_s=r.of_y_per_s,
+                       dev_valid=int(r.valid), dev_tau_filtered_s=r.tau_filtered_s, dev_compute_us=r.compute_us)
+        else:
+            state["lost"] += 1
+        tau = {"truth": truth.tau_s, "reference": row.get("ref_tau_filtered_s"),
+               "device": row.get("dev_tau_filtered_s")}[options.trigger]
+        tau = math.inf if tau is None or math.isnan(tau) else tau
+        row["tau_trigger_s"] = tau
+        log.add(row)
+        state["prev"], state["prev_truth"] = frame, truth
+        if progress is not None:
+            progress(1)
+        return tau
+
+    started = time.perf_counter()
+    interrupted = False
+    result = None
+    try:
+        result = fly(config, tau_source)
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        log.close()
+        wall_s = time.perf_counter() - started
+        summary = build_summary(options, config, url, log.rows, result, wall_s, state["lost"], interrupted, device)
+        (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
+        if options.save_frames and state["frames"]:
+            np.save(out / "frames.npy", np.stack(state["frames"]), allow_pickle=False)
+        if log.rows:
+            plot_tau(log.rows, out / "tau.png", options)
+    if interrupted:
+        raise KeyboardInterrupt
+    return summary
+
+
+def build_summary(options, config, url, rows, result, wall_s, lost, interrupted, device) -> dict:
+    differences = [abs(r["dev_tau_s"] - r["ref_tau_s"]) for r in rows
+                   if r.get("dev_tau_s") is not None and r.get("ref_tau_s") is not None
+                   and math.isfinite(r["dev_tau_s"]) and math.isfinite(r["ref_tau_s"])]
+    sim_s = result.sim_time_s if result else (rows[-1]["t_s"] if rows else 0.0)
+    return {
+        "format_version": RUN_FORMAT_VERSION,
+        "interrupted": interrupted,
+        "accuracy": {"window": f"true tau < {TAU_WINDOW_S} s", "reference": error_stats(rows, "ref_tau_s"),
+                     "device": error_stats(rows, "dev_tau_s"),
+                     "max_abs_device_minus_reference_s": max(differences) if differences else None},
+        "run": {"frames": len(rows), "frames_lost": lost, "device": url,
+                "link_events": [asdict(e) for e in device.events],
+                "wall_time_s": wall_s, "sim_time_s": sim_s,
+                "real_time_factor": sim_s / wall_s if wall_s > 0 else None,
+                "trigger_s": result.trigger_s if result else None,
+                "trigger_tau_true_s": result.trigger_tau_true_s if result else None,
+                "outcome": result.outcome.as_dict() if result else None},
+        "provenance": {"versions": versions(), "seed": options.seed,
+                       "options": {k: str(v) if isinstance(v, Path) else v for k, v in asdict(options).items()},
+                       "flight": {"fps": config.fps, "steps_per_frame": config.steps_per_frame,
+                                  "start_depth_m": config.start_depth_m,
+                                  "velocity_m_s": [float(v) for v in config.velocity_m_s],
+                                  "pattern": asdict(config.pattern), "ceiling_m": config.ceiling_m,
+                                  "ema_alpha": EMA_ALPHA, "tau_clamp_s": list(TAU_CLAMP_S)}},
+    }
+
+
+def plot_tau(rows: list[dict], path: Path, options: FlyOptions) -> None:
+    """Estimates against truth (thesis Fig. 3.8 style) with a ±0.05 s band, and optical flow."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    def column(key):
+        return np.array([r.get(key) if r.get(key) is not None else np.nan for r in rows], dtype=float)
+
+    t, truth = column("t_ref_s"), column("tau_true_at_ref_s")
+    fig, (ax_tau, ax_of) = plt.subplots(2, 1, figsize=(7.5, 6.5), sharex=True)
+    ax_tau.fill_between(t, truth - TAU_BAND_S, truth + TAU_BAND_S, color="tab:blue", alpha=0.15, label="truth ±0.05 s")
+    ax_tau.plot(t, truth, color="tab:blue", label="truth")
+    ax_tau.plot(t, column("ref_tau_s"), ".", color="tab:green", label=f"reference ({options.estimator})")
+    ax_tau.plot(t, column("dev_tau_s"), "x", color="tab:red", markersize=4, label="device")
+    ax_tau.axhline(options.tau_cr_s, color="grey", linestyle="--", linewidth=0.8, label="tau_cr")
+    ax_tau.set_ylabel("time to contact tau [s]")
+    ax_tau.set_ylim(0, max(1.0, float(np.nanmax(truth)) * 1.1))
+    ax_tau.legend(fontsize=8)
+    ax_tau.set_title(f"tau at {options.fps} FPS, L = {options.period_m} m, V = {options.speed_m_s} m/s, "
+                     f"{options.angle_deg}°")
+    for axis, colour in (("x", "tab:blue"), ("y", "tab:orange")):
+        ax_of.plot(t, column(f"of_{axis}_true_per_s"), color=colour, label=f"OF{axis} truth")
+        ax_of.plot(t, column(f"ref_of_{axis}_per_s"), ".", color=colour, label=f"OF{axis} reference")
+        ax_of.plot(t, column(f"dev_of_{axis}_per_s"), "x", color=colour, markersize=4, label=f"OF{axis} device")
+    ax_of.set_xlabel("time [s]")
+    ax_of.set_ylabel("optical flow [1/s]")
+    ax_of.legend(fontsize=7, ncol=3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
