@@ -2,6 +2,8 @@
 
 import os
 
+os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports mujoco: it picks its GL backend then
+
 from hypothesis import HealthCheck, settings
 
 settings.register_profile("ci", deadline=None, derandomize=True, print_blob=True, max_examples=60,

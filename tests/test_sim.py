@@ -1,0 +1,150 @@
+"""The MuJoCo simulation: a clean model, faithful frames, physical control, deterministic flights."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from reference import Camera, Scene, SinePattern, estimate
+from sim import params as P
+from sim.camera import CameraModel, camera_truth
+from sim.control import MIX, Motors, flip_moment, rotor_thrusts
+from sim.flight import FlightConfig, fly
+from sim.model import CeilingPattern, build
+
+RENDER_RESIDUAL_RMS_LEVELS = 1.0
+"""Grey levels: MuJoCo's frame against the analytic scene at one pose, after a best-fit
+gain and offset.  Texture minification (mipmaps) adds up to ~3 levels of offset at 1 m
+and scales contrast by ~0.99; gain and offset do not change theta."""
+RENDER_OFFSET_LEVELS = 3.5
+RENDER_THETA_REL_TOL = 0.01  # theta from MuJoCo frames against theta from analytic frames, same poses
+
+
+def test_scene_compiles_and_steps_without_warnings():
+    for pattern in (CeilingPattern("sine", 0.25), CeilingPattern("checker", 0.05)):
+        model = build(pattern)
+        data = mujoco.MjData(model)
+        data.qpos[:3] = (0, 0, 1.0)
+        data.ctrl[:] = P.hover_thrust_n()
+        for _ in range(2000):
+            mujoco.mj_step(model, data)
+        assert all(w.number == 0 for w in data.warning), [w.number for w in data.warning]
+        assert np.isfinite(data.qpos).all()
+
+
+def test_vehicle_parameters_reach_the_model():
+    model = build()
+    body = model.body("cf")
+    assert body.mass[0] == pytest.approx(P.MASS_KG)
+    assert np.allclose(body.inertia, P.INERTIA_KG_M2)
+    assert model.opt.timestep == P.TIMESTEP_S
+    assert np.allclose(model.actuator_ctrlrange[:, 1], P.MAX_THRUST_N)
+
+
+def render_pair(depth_m: float, dz_m: float, x_m: float = 0.03, y_m: float = 0.07):
+    model = build(CeilingPattern("sine", 0.25))
+    data = mujoco.MjData(model)
+    frames, positions = [], []
+    with CameraModel(model, noise_sigma=0.0) as camera:
+        for dz in (0.0, dz_m):
+            data.qpos[:3] = (x_m, y_m, P.CEILING_HEIGHT_M - depth_m - P.CAMERA_Z_M + dz)
+            mujoco.mj_forward(model, data)
+            frames.append(camera.ideal(data))
+            positions.append(data.cam_xpos[0].copy())
+    return frames, positions
+
+
+def test_mujoco_frames_agree_with_the_analytic_scene():
+    frames, positions = render_pair(1.0, 0.03)
+    analytic = Scene(pattern=SinePattern(0.25), noise_sigma=0.0, quantise=False, supersample=4)
+    ideal = [analytic.ideal(p) * 255.0 for p in positions]
+    for rendered, expected in zip(frames, ideal):
+        design = np.column_stack([expected.ravel(), np.ones(expected.size)])
+        fit, *_ = np.linalg.lstsq(design, rendered.ravel().astype(float), rcond=None)
+        residual = rendered.ravel() - design @ fit
+        assert np.sqrt(np.mean(residual ** 2)) <= RENDER_RESIDUAL_RMS_LEVELS
+        assert abs(np.mean(rendered - expected)) <= RENDER_OFFSET_LEVELS
+    # The estimator sees the same motion in both.
+    from_mujoco = estimate(frames[0], frames[1], 0.01, refine=3)
+    from_analytic = estimate(ideal[0] / 255.0, ideal[1] / 255.0, 0.01, refine=3)
+    scale = np.linalg.norm(from_analytic.theta)
+    assert np.max(np.abs(from_mujoco.theta - from_analytic.theta)) <= RENDER_THETA_REL_TOL * scale
+
+
+def test_camera_truth_matches_the_pose():
+    model = build()
+    data = mujoco.MjData(model)
+    data.qpos[:3] = (0.0, 0.0, 1.0)
+    data.qvel[:3] = (0.5, -0.25, 2.0)
+    mujoco.mj_forward(model, data)
+    truth = camera_truth(model, data, P.CEILING_HEIGHT_M)
+    depth = P.CEILING_HEIGHT_M - 1.0 - P.CAMERA_Z_M
+    assert truth.depth_m == pytest.approx(depth)
+    assert truth.velocity_m_s == pytest.approx((0.5, -0.25, 2.0))  # camera frame = body frame, level
+    assert truth.tau_s == pytest.approx(depth / 2.0)
+    assert truth.of_x_per_s == pytest.approx(-0.5 / depth)
+
+
+def test_mixer_makes_the_asked_moment_within_motor_limits():
+    thrusts = rotor_thrusts(0.3, np.array([1e-4, -2e-4, 1e-5]))
+    assert np.allclose(MIX @ thrusts, [0.3, 1e-4, -2e-4, 1e-5])
+    flip = rotor_thrusts(0.0, flip_moment(8.0))
+    assert (flip >= 0).all() and (flip <= P.MAX_THRUST_N).all()
+    assert (MIX @ flip)[2] < 0  # a negative pitch moment, made with positive thrusts only
+    assert (MIX @ flip)[0] > 0  # which needs collective thrust: a free torque is not physical
+
+
+def test_motor_lag_rises_faster_than_it_falls():
+    motors = Motors(0.0)
+    up = motors.step(np.full(4, 0.1), 0.05)[0]
+    motors = Motors(0.1)
+    down = 0.1 - motors.step(np.zeros(4), 0.05)[0]
+    assert up == pytest.approx(0.1 * (1 - np.exp(-1)))
+    assert down == pytest.approx(0.1 * (1 - np.exp(-1 / 3)))
+
+
+@pytest.mark.parametrize("fps", [30, 0, 3000, 7])
+def test_frame_rate_must_be_a_whole_number_of_steps(fps):
+    with pytest.raises(ValueError, match="whole number"):
+        FlightConfig(fps=fps)
+
+
+@pytest.mark.parametrize("kwargs, phrase", [({"speed_m_s": 0.0}, "speed"), ({"angle_deg": 0.0}, "angle"),
+                                            ({"angle_deg": 95.0}, "angle"), ({"start": "moon"}, "start")])
+def test_bad_flight_parameters_are_refused(kwargs, phrase):
+    with pytest.raises(ValueError, match=phrase):
+        FlightConfig(**kwargs)
+
+
+def flight_log(seed: int):
+    frames = []
+    result = fly(FlightConfig(seed=seed, tau_cr_s=0.24, my_n_mm=8.0),
+                 lambda frame, t, truth: (frames.append(frame), truth.tau_s)[1])
+    return frames, result
+
+
+def test_same_seed_gives_identical_frames_trajectory_and_outcome():
+    frames_a, result_a = flight_log(3)
+    frames_b, result_b = flight_log(3)
+    frames_c, _ = flight_log(4)
+    assert len(frames_a) == len(frames_b) > 10
+    assert all(np.array_equal(a, b) for a, b in zip(frames_a, frames_b))
+    assert result_a.trajectory == result_b.trajectory
+    assert result_a.outcome.as_dict() == result_b.outcome.as_dict()
+    assert not np.array_equal(frames_a[1], frames_c[1])  # the seed drives the noise
+
+
+def test_default_flip_with_the_truth_trigger_perches_on_four_legs():
+    _, result = flight_log(0)
+    outcome = result.outcome
+    assert outcome.verdict == "four-leg" and outcome.pads_attached == 4
+    assert not outcome.body_contact and not outcome.rotor_contact
+    assert outcome.impact_pitch_deg > 120  # upside down at contact
+    assert result.trigger_tau_true_s <= 0.24
+
+
+def test_without_a_flip_the_drone_hits_the_ceiling_upright():
+    result = fly(FlightConfig(tau_cr_s=0.0, my_n_mm=0.0))
+    assert result.outcome.verdict == "failed"
+    assert result.outcome.rotor_contact or result.outcome.body_contact
