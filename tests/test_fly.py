@@ -1,0 +1,107 @@
+"""tauhil fly as a user runs it: outputs, bad input, and an interrupted run."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from studies import fly
+
+
+def tauhil(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "tauhil", *args], capture_output=True, text=True, timeout=timeout)
+
+
+def test_fly_defaults_exercise_the_whole_path(tmp_path):
+    result = tauhil("fly", "--out", str(tmp_path), "--quiet")
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.startswith("landing: four-leg (4 pads)")
+    assert "device tau error" in result.stdout
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["run"]["device"].startswith("tcp://127.0.0.1:")  # the real protocol, on loopback
+    assert summary["run"]["frames_lost"] == 0
+    assert summary["run"]["outcome"]["verdict"] == "four-leg"
+    device, reference = summary["accuracy"]["device"], summary["accuracy"]["reference"]
+    assert device["max_abs_err_s"] <= 0.05  # thesis conditions, thesis estimator: within the 0.05 s goal
+    assert summary["accuracy"]["max_abs_device_minus_reference_s"] <= 1e-3 * reference["max_abs_err_s"] + 1e-4
+    assert summary["provenance"]["options"]["tau_cr_s"] == fly.DEFAULT_TAU_CR_S
+    with (tmp_path / "frames.csv").open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == summary["run"]["frames"] and rows[0].keys() == set(fly.CSV_COLUMNS)
+    assert all(r["loss"] == "" for r in rows)
+    assert (tmp_path / "tau.png").stat().st_size > 10_000
+
+
+def test_fly_through_a_faulty_emulator_and_saving_frames(tmp_path):
+    summary = fly.run(device="emulator://?drop=0.05&corrupt=0.01&seed=2", out=tmp_path, save_frames=True,
+                      estimator="refine3", fps=50)
+    assert summary["run"]["frames_lost"] == 0
+    assert summary["accuracy"]["device"]["max_abs_err_s"] <= 0.05
+    import numpy as np
+
+    frames = np.load(tmp_path / "frames.npy", allow_pickle=False)
+    assert frames.shape == (summary["run"]["frames"], 160, 160) and frames.dtype == np.uint8
+
+
+@pytest.mark.parametrize("args, phrase", [
+    (["--speed", "0"], "speed must be > 0"),
+    (["--speed", "-2"], "speed must be > 0"),
+    (["--angle", "100"], "flight angle"),
+    (["--L", "-0.1"], "--L must be > 0"),
+    (["--fps", "30"], "not a whole number"),
+    (["--device", "tcp://127.0.0.1:1"], "cannot connect"),
+    (["--device", "ftp://x"], "unknown scheme"),
+    (["--view"], "display"),
+])
+def test_bad_input_is_one_line(args, phrase, tmp_path):
+    result = tauhil("fly", "--quiet", "--out", str(tmp_path), *args)
+    assert result.returncode == 2
+    assert phrase in result.stderr and len(result.stderr.strip().splitlines()) == 1
+
+
+def test_device_protocol_mismatch_is_reported(tmp_path):
+    import socket
+    import threading
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(1)
+
+    def wrong_version_device():
+        client, _ = server.accept()
+        client.recv(64)
+        client.sendall(bytes.fromhex("0c00" "6305" "7f01" "0200000000") + b"old")  # ERROR VERSION, GAP8 to HOST
+        time.sleep(0.5)
+        client.close()
+
+    threading.Thread(target=wrong_version_device, daemon=True).start()
+    result = tauhil("fly", "--quiet", "--out", str(tmp_path), "--device", f"tcp://127.0.0.1:{server.getsockname()[1]}")
+    server.close()
+    assert result.returncode == 2 and "protocol mismatch" in result.stderr
+
+
+def test_interrupted_run_keeps_a_valid_log(tmp_path):
+    # A slow climb from 2 m gives a long flight; interrupt it part way.
+    proc = subprocess.Popen([sys.executable, "-m", "tauhil", "fly", "--out", str(tmp_path), "--start", "d0",
+                             "--speed", "0.6", "--estimator", "refine3"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    csv_path = tmp_path / "frames.csv"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and (not csv_path.exists() or csv_path.read_text().count("\n") < 20):
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["interrupted"] is True and summary["run"]["outcome"] is None
+    with csv_path.open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) >= 20 and len(rows) == summary["run"]["frames"]
+    assert all(math.isfinite(float(r["tau_true_s"])) for r in rows)
