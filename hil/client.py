@@ -221,8 +221,12 @@ class Device:
                 messages.append(prefix + CHUNK_FIELDS.pack(seq, offset) + data[offset:end])
         return messages
 
-    def process(self, frame: np.ndarray, seq: int, t_s: float) -> Answer:
-        """Lockstep: send one frame and wait for what becomes of it."""
+    def process(self, frame: np.ndarray, seq: int, t_s: float, overlap=None) -> Answer:
+        """Lockstep: send one frame and wait for what becomes of it.
+
+        overlap: optional callable run once after the frame is sent, while the device
+        computes (the host's own work on the frame, say), before waiting for the answer.
+        """
         if self.config is None:
             raise DeviceError("configure() the device before sending frames")
         if frame.shape != (self.config.height, self.config.width) or frame.dtype != np.uint8:
@@ -237,6 +241,9 @@ class Device:
             answer.retries = attempt
             try:
                 self.send(pending)
+                if overlap is not None:
+                    overlap()
+                    overlap = None
                 outcome = self.await_answer(seq, want_sums, answer)
             except LinkClosed as error:
                 self.reconnect(str(error))

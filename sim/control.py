@@ -10,14 +10,19 @@ Before the flip the controller holds the launch velocity (gains from sim.params)
 turns (T, Mx, My, Mz) into four rotor thrusts, each clipped to [0, MAX_THRUST_N]; the
 flip asks for a pitch moment with no collective thrust, which the mixer can only
 approximate with thrusts >= 0, as on the real vehicle.  Rotors follow their commands
-with a first-order lag of 0.05 s rising and 0.15 s falling.
+with a first-order lag of 0.05 s rising and 0.15 s falling.  The controller runs at
+500 Hz, every CONTROL_SUBSTEPS physics steps, as the Crazyflie's attitude loop does.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from sim import params as P
+
+CONTROL_SUBSTEPS = 4  # 500 Hz at the 0.5 ms physics step
 
 # Rotor layout (sim/model.py): positions (±ARM, ±ARM), spin alternating.
 ROTOR_XY = np.array([(1, 1), (-1, 1), (-1, -1), (1, -1)], dtype=float) * P.ARM_M
@@ -37,16 +42,24 @@ def vee(m: np.ndarray) -> np.ndarray:
     return np.array([m[2, 1], m[0, 2], m[1, 0]])
 
 
+def cross(a, b) -> np.ndarray:
+    """a × b for 3-vectors (numpy.cross costs more than the arithmetic here)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+GAINS = np.array([P.KD_XY, P.KD_XY, P.KD_Z])
+WEIGHT_N = np.array([0.0, 0.0, P.MASS_KG * P.GRAVITY_M_S2])
+YAW_AXIS = np.array([1.0, 0.0, 0.0])
+
+
 def velocity_control(rotation: np.ndarray, velocity: np.ndarray, body_rates: np.ndarray,
                      velocity_wanted: np.ndarray) -> tuple[float, np.ndarray]:
     """(collective thrust [N], body moment [N m]) that track ``velocity_wanted`` [m/s]."""
-    gains = np.array([P.KD_XY, P.KD_XY, P.KD_Z])
-    force = np.array([0.0, 0.0, P.MASS_KG * P.GRAVITY_M_S2]) + gains * (velocity_wanted - velocity)
-    b3 = force / np.linalg.norm(force)
-    b1_yaw = np.array([1.0, 0.0, 0.0])
-    b2 = np.cross(b3, b1_yaw)
-    b2 /= np.linalg.norm(b2)
-    wanted = np.column_stack([np.cross(b2, b3), b2, b3])
+    force = WEIGHT_N + GAINS * (velocity_wanted - velocity)
+    b3 = force / math.sqrt(force @ force)
+    b2 = cross(b3, YAW_AXIS)
+    b2 /= math.sqrt(b2 @ b2)
+    wanted = np.column_stack([cross(b2, b3), b2, b3])
     e_r = 0.5 * vee(wanted.T @ rotation - rotation.T @ wanted)
     moment = -P.R_KP * e_r - P.R_KD * body_rates
     return float(force @ rotation[:, 2]), moment
@@ -62,8 +75,11 @@ class Motors:
 
     def __init__(self, initial_n: float = 0.0) -> None:
         self.thrust_n = np.full(4, initial_n)
+        self.gains: dict[float, tuple[float, float]] = {}
 
     def step(self, command_n: np.ndarray, dt_s: float) -> np.ndarray:
-        tau = np.where(command_n > self.thrust_n, P.MOTOR_TAU_UP_S, P.MOTOR_TAU_DOWN_S)
-        self.thrust_n = self.thrust_n + (command_n - self.thrust_n) * (1.0 - np.exp(-dt_s / tau))
+        if dt_s not in self.gains:  # exact discretisation of the lag, per direction
+            self.gains[dt_s] = (1.0 - math.exp(-dt_s / P.MOTOR_TAU_UP_S), 1.0 - math.exp(-dt_s / P.MOTOR_TAU_DOWN_S))
+        up, down = self.gains[dt_s]
+        self.thrust_n = self.thrust_n + (command_n - self.thrust_n) * np.where(command_n > self.thrust_n, up, down)
         return self.thrust_n

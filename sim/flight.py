@@ -21,7 +21,7 @@ import numpy as np
 from reference import Camera
 from sim import params as P
 from sim.camera import CameraModel, CameraTruth, camera_truth
-from sim.control import Motors, flip_moment, rotor_thrusts, velocity_control
+from sim.control import CONTROL_SUBSTEPS, Motors, flip_moment, rotor_thrusts, velocity_control
 from sim.landing import Outcome, Perching
 from sim.model import CeilingPattern, build
 
@@ -123,8 +123,11 @@ def fly(config: FlightConfig, tau_source: TauSource = truth_tau,
     rng = np.random.default_rng(config.seed)
     result = FlightResult(perching.outcome)
     steps_per_frame = config.steps_per_frame
-    triggered = flip_on = False
+    triggered = flip_on = control_switched = False
     body = model.body("cf").id
+    velocity = config.velocity_m_s
+    flip_command = rotor_thrusts(0.0, flip_moment(config.my_n_mm))
+    command = np.zeros(4)
     with CameraModel(model, config.camera, config.noise_sigma, rng) as camera:
         step = 0
         while data.time < MAX_TIME_S:
@@ -144,20 +147,23 @@ def fly(config: FlightConfig, tau_source: TauSource = truth_tau,
                     triggered = True  # flew into the ceiling without a trigger: the outcome says so
                 if should_stop is not None and should_stop():
                     break
-            rotation = data.xmat[body].reshape(3, 3)
-            if not triggered:
-                thrust, moment = velocity_control(rotation, data.qvel[:3].copy(), data.qvel[3:6].copy(),
-                                                  config.velocity_m_s)
-                command = rotor_thrusts(thrust, moment)
-            elif flip_on:
-                command = rotor_thrusts(0.0, flip_moment(config.my_n_mm))
-            else:
-                command = np.zeros(4)
+            if step % CONTROL_SUBSTEPS == 0 or (triggered and not control_switched):
+                control_switched = triggered
+                rotation = data.xmat[body].reshape(3, 3)
+                if not triggered:
+                    thrust, moment = velocity_control(rotation, data.qvel[:3].copy(), data.qvel[3:6].copy(),
+                                                      velocity)
+                    command = rotor_thrusts(thrust, moment)
+                elif flip_on:
+                    command = flip_command
+                else:
+                    command = np.zeros(4)
             data.ctrl[:] = motors.step(command, P.TIMESTEP_S)
             mujoco.mj_step(model, data)
             step += 1
             if perching.update(float(data.time)):
                 flip_on = False  # the moment stops at the first contact
+                command = np.zeros(4)
             first = perching.outcome.first_contact_s
             if not math.isnan(first) and data.time - first >= SETTLE_S:
                 break

@@ -97,7 +97,7 @@ def mjcf(pattern: CeilingPattern, ceiling_m: float, fovy_deg: float) -> str:
   <compiler angle="radian"/>
   <option timestep="{P.TIMESTEP_S}" integrator="implicitfast" gravity="0 0 {-P.GRAVITY_M_S2}"/>
   <visual>
-    <quality offsamples="0"/>
+    <quality offsamples="0" shadowsize="0"/>
     <headlight ambient="1 1 1" diffuse="0 0 0" specular="0 0 0"/>
     <map znear="0.002"/>
   </visual>
@@ -110,7 +110,7 @@ def mjcf(pattern: CeilingPattern, ceiling_m: float, fovy_deg: float) -> str:
     <geom solref="{P.CONTACT_SOLREF}" solimp="{P.CONTACT_SOLIMP}" condim="3" friction="1 0.005 0.0001"/>
   </default>
   <worldbody>
-    <geom name="ceiling" type="plane" size="20 20 0.1" pos="0 0 {ceiling_m}" quat="0 1 0 0" material="ceiling"/>
+    <geom name="ceiling" type="plane" size="6 6 1" pos="0 0 {ceiling_m}" quat="0 1 0 0" material="ceiling"/>
     <body name="cf" pos="0 0 0.3">
       <freejoint name="cf"/>
       <inertial pos="0 0 0" mass="{P.MASS_KG}" diaginertia="{inertia}"/>

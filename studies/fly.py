@@ -180,6 +180,8 @@ def fly_logged(options: FlyOptions, config: FlightConfig, device: Device, url: s
 
     def tau_source(frame: np.ndarray, t_s: float, truth) -> float:
         k = len(state["frames"])
+        state.setdefault("first_frame_wall", time.perf_counter())
+        state["last_frame_wall"] = time.perf_counter()
         state["frames"].append(frame)
         row = {"index": k, "t_s": t_s, "depth_m": truth.depth_m, "vx_m_s": truth.velocity_m_s[0],
                "vy_m_s": truth.velocity_m_s[1], "vz_m_s": truth.velocity_m_s[2], "tau_true_s": truth.tau_s,
@@ -191,12 +193,15 @@ def fly_logged(options: FlyOptions, config: FlightConfig, device: Device, url: s
         midpoint = settings["scheme"] == "centered" and state["prev_truth"] is not None
         row["t_ref_s"] = t_s - 0.5 * dt if midpoint else t_s
         row["tau_true_at_ref_s"] = 0.5 * (truth.tau_s + state["prev_truth"].tau_s) if midpoint else truth.tau_s
-        if state["prev"] is not None:
-            result = estimate(state["prev"], frame, dt, **settings)
-            row.update(ref_tau_s=result.tau_s, ref_of_x_per_s=result.of_x_per_s, ref_of_y_per_s=result.of_y_per_s,
-                       ref_valid=int(result.valid))
-            row["ref_tau_filtered_s"] = ref_filter.update(result.tau_s)
-        answer = device.process(frame, k, t_s)
+
+        def reference_estimate() -> None:  # runs while the device computes the same frame
+            if state["prev"] is not None and "ref_tau_s" not in row:
+                result = estimate(state["prev"], frame, dt, **settings)
+                row.update(ref_tau_s=result.tau_s, ref_of_x_per_s=result.of_x_per_s,
+                           ref_of_y_per_s=result.of_y_per_s, ref_valid=int(result.valid))
+                row["ref_tau_filtered_s"] = ref_filter.update(result.tau_s)
+
+        answer = device.process(frame, k, t_s, overlap=reference_estimate)
         row.update(latency_ms=answer.latency_s * 1e3, retries=answer.retries, loss=answer.loss or "")
         if answer.result is not None:
             r = answer.result
@@ -204,6 +209,7 @@ def fly_logged(options: FlyOptions, config: FlightConfig, device: Device, url: s
                        dev_valid=int(r.valid), dev_tau_filtered_s=r.tau_filtered_s, dev_compute_us=r.compute_us)
         else:
             state["lost"] += 1
+        reference_estimate()  # if the link failed before the overlap ran
         tau = {"truth": truth.tau_s, "reference": row.get("ref_tau_filtered_s"),
                "device": row.get("dev_tau_filtered_s")}[options.trigger]
         tau = math.inf if tau is None or math.isnan(tau) else tau
@@ -225,6 +231,9 @@ def fly_logged(options: FlyOptions, config: FlightConfig, device: Device, url: s
         log.close()
         wall_s = time.perf_counter() - started
         summary = build_summary(options, config, url, log.rows, result, wall_s, state["lost"], interrupted, device)
+        if len(log.rows) > 1:  # steady state: render, estimate, device, control and physics per frame
+            span = state["last_frame_wall"] - state["first_frame_wall"]
+            summary["run"]["frames_per_s"] = (len(log.rows) - 1) / span if span > 0 else None
         (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
         if options.save_frames and state["frames"]:
             np.save(out / "frames.npy", np.stack(state["frames"]), allow_pickle=False)
