@@ -94,7 +94,7 @@ def test_interrupted_run_keeps_a_valid_log(tmp_path):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     csv_path = tmp_path / "frames.csv"
     deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and (not csv_path.exists() or csv_path.read_text().count("\n") < 21)  # header + 20 rows:
+    while time.monotonic() < deadline and (not csv_path.exists() or csv_path.read_text().count("\n") < 21):  # header + 20 rows
         time.sleep(0.1)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
