@@ -67,7 +67,8 @@ class Device:
 
     def __post_init__(self) -> None:
         self.framing = self.transport.framing
-        self.encode = cpx.encode_tcp if self.framing == "tcp" else cpx.encode_uart
+        self.frame_packet = cpx.frame_tcp if self.framing == "tcp" else cpx.frame_uart
+        self.app_header = cpx.header_bytes(cpx.Target.GAP8, cpx.Target.HOST, cpx.Function.APP)
         self.max_data = cpx.TCP_MAX_DATA if self.framing == "tcp" else cpx.UART_MAX_DATA
         self.chunk_bytes = self.max_data - 10  # CHUNK's own header: type, version, seq, offset
         self.config: p.Config | None = None
@@ -83,8 +84,7 @@ class Device:
     # -- packets -------------------------------------------------------------------
 
     def send(self, payloads: list[bytes]) -> None:
-        packets = [self.encode(cpx.Packet(cpx.Target.GAP8, cpx.Target.HOST, cpx.Function.APP, payload))
-                   for payload in payloads]
+        packets = [self.frame_packet(self.app_header, payload) for payload in payloads]
         if self.framing == "tcp":
             self.transport.write(b"".join(packets))
             return

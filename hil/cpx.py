@@ -24,7 +24,7 @@ from __future__ import annotations
 import enum
 import struct
 from collections import Counter
-from dataclasses import dataclass
+from typing import NamedTuple
 
 
 class Target(enum.IntEnum):
@@ -54,9 +54,9 @@ UART_START = 0xFF
 UART_ACK = bytes([0xFF, 0x00])
 
 
-@dataclass(frozen=True)
-class Packet:
-    """One CPX packet: routing, function and data."""
+class Packet(NamedTuple):
+    """One CPX packet: routing, function and data.  (A NamedTuple: decoders make one per
+    packet, dozens per frame, and it is the cheapest immutable record Python has.)"""
 
     destination: Target
     source: Target
@@ -65,8 +65,12 @@ class Packet:
     last_packet: bool = True
 
     def header(self) -> bytes:
-        byte0 = (int(self.last_packet) << 6) | ((int(self.source) & 7) << 3) | (int(self.destination) & 7)
-        return bytes([byte0, (CPX_VERSION << 6) | (int(self.function) & 0x3F)])
+        return header_bytes(self.destination, self.source, self.function, self.last_packet)
+
+
+def header_bytes(destination: Target, source: Target, function: Function, last_packet: bool = True) -> bytes:
+    byte0 = (int(last_packet) << 6) | ((int(source) & 7) << 3) | (int(destination) & 7)
+    return bytes([byte0, (CPX_VERSION << 6) | (int(function) & 0x3F)])
 
 
 TARGETS = {t.value: t for t in Target}
@@ -88,9 +92,14 @@ def parse_header(header: bytes, data: bytes) -> Packet | str:
 
 
 def encode_tcp(packet: Packet) -> bytes:
-    if len(packet.data) > TCP_MAX_DATA:
-        raise ValueError(f"CPX data of {len(packet.data)} bytes exceeds the TCP MTU ({TCP_MAX_DATA} data bytes)")
-    return struct.pack("<H", HEADER_BYTES + len(packet.data)) + packet.header() + packet.data
+    return frame_tcp(packet.header(), packet.data)
+
+
+def frame_tcp(header: bytes, data: bytes) -> bytes:
+    """The TCP framing of a header (2 bytes, see header_bytes) and its data."""
+    if len(data) > TCP_MAX_DATA:
+        raise ValueError(f"CPX data of {len(data)} bytes exceeds the TCP MTU ({TCP_MAX_DATA} data bytes)")
+    return struct.pack("<H", HEADER_BYTES + len(data)) + header + data
 
 
 class TcpDecoder:
@@ -139,9 +148,14 @@ def xor_checksum(data: bytes) -> int:
 
 
 def encode_uart(packet: Packet) -> bytes:
-    body = packet.header() + packet.data
+    return frame_uart(packet.header(), packet.data)
+
+
+def frame_uart(header: bytes, data: bytes) -> bytes:
+    """The UART framing of a header (2 bytes, see header_bytes) and its data."""
+    body = header + data
     if len(body) > UART_MTU:
-        raise ValueError(f"CPX data of {len(packet.data)} bytes exceeds the UART MTU ({UART_MAX_DATA} data bytes)")
+        raise ValueError(f"CPX data of {len(data)} bytes exceeds the UART MTU ({UART_MAX_DATA} data bytes)")
     frame = bytes([UART_START, len(body)]) + body
     return frame + bytes([xor_checksum(frame)])
 

@@ -116,6 +116,7 @@ class Kernel:
         max_g2 = (config.width - 1 + config.height - 1) * max_gradient
         max_d = 255 * Q8 if config.refine else 255
         self.exact_in_float64 = max_g2 * max(max_g2, max_d) * self.n_samples < 2**53
+        self.terms = np.empty((4, self.n_samples), dtype=np.float64 if self.exact_in_float64 else np.int64)
         self.d = np.array([config.f_px, config.f_px, 0.5], dtype=np.float32) / np.float32(gradient_units)
 
     # -- integer steps -------------------------------------------------------------
@@ -140,16 +141,15 @@ class Kernel:
         """The nine int64 sums of a'' = [gx, gy, G2] with dI; masked samples count zero."""
         # The firmware accumulates in int64.  The emulator takes float64 dot products
         # instead where that is provably exact (see exact_in_float64), which is faster here.
-        kind = np.float64 if self.exact_in_float64 else np.int64
-        u, v = gx.astype(kind), gy.astype(kind)
-        w = self.x2.astype(kind) * u
-        w += self.y2.astype(kind) * v  # G2
-        d = d_intensity.astype(kind)
+        terms = self.terms.reshape((4,) + gx.shape)  # rows: gx, gy, G2, dI; reused, as firmware reuses its buffer
+        terms[0], terms[1], terms[3] = gx, gy, d_intensity
+        np.multiply(self.x2, terms[0], out=terms[2])
+        terms[2] += self.y2 * terms[1]
         if mask is not None:
-            u, v, w = u * mask, v * mask, w * mask
-        u, v, w, d = (t.reshape(-1) for t in (u, v, w, d))
+            terms[:3] *= mask
+        u, v, w, d = terms.reshape(4, -1)
         sums = [np.dot(u, u), np.dot(u, v), np.dot(u, w), np.dot(v, v), np.dot(v, w), np.dot(w, w),
-                np.dot(u, d), np.dot(v, d), np.dot(w, d)]
+                np.dot(u, d), np.dot(v, d), np.dot(w, d)]  # nine dot products beat one small matmul here
         return np.array(sums).astype(np.int64)
 
     # -- float32 solve ---------------------------------------------------------------
