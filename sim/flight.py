@@ -109,8 +109,9 @@ def truth_tau(frame: np.ndarray, t_s: float, truth: CameraTruth) -> float:
 
 def fly(config: FlightConfig, tau_source: TauSource = truth_tau,
         on_frame: Callable[[FrameRecord], None] | None = None,
-        should_stop: Callable[[], bool] | None = None) -> FlightResult:
-    """Fly once; ``on_frame`` sees every frame as it is taken."""
+        should_stop: Callable[[], bool] | None = None, view: bool = False) -> FlightResult:
+    """Fly once; ``on_frame`` sees every frame as it is taken; ``view`` opens MuJoCo's
+    passive viewer (it needs a display) and shows each frame's state."""
     model = build(config.pattern, config.ceiling_m, config.camera)
     data = mujoco.MjData(model)
     start_z = config.ceiling_m - config.start_depth_m - P.CAMERA_Z_M
@@ -128,6 +129,11 @@ def fly(config: FlightConfig, tau_source: TauSource = truth_tau,
     velocity = config.velocity_m_s
     flip_command = rotor_thrusts(0.0, flip_moment(config.my_n_mm))
     command = np.zeros(4)
+    viewer = None
+    if view:
+        from mujoco import viewer as mujoco_viewer
+
+        viewer = mujoco_viewer.launch_passive(model, data)
     with CameraModel(model, config.camera, config.noise_sigma, rng) as camera:
         step = 0
         while data.time < MAX_TIME_S:
@@ -140,6 +146,8 @@ def fly(config: FlightConfig, tau_source: TauSource = truth_tau,
                 result.trajectory.append((float(data.time), *map(float, data.qpos[:7])))
                 if on_frame is not None:
                     on_frame(record)
+                if viewer is not None:
+                    viewer.sync()
                 if tau <= config.tau_cr_s and data.qvel[2] > TRIGGER_MIN_VZ_M_S:
                     triggered = flip_on = True
                     result.trigger_s, result.trigger_tau_true_s = float(data.time), truth.tau_s
@@ -169,5 +177,7 @@ def fly(config: FlightConfig, tau_source: TauSource = truth_tau,
                 break
             if triggered and data.qpos[2] < config.ceiling_m - 3.0:
                 break  # fell well clear of the ceiling
+    if viewer is not None:
+        viewer.close()
     result.sim_time_s = float(data.time)
     return result

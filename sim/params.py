@@ -55,6 +55,11 @@ FLIP_MOMENT_SCALE = 2e-3
 # Launch (spec §4): start tau0 = 0.6 s below the ceiling
 LAUNCH_TAU_S = 0.6
 
+# The landing policy that `tauhil fly` uses by default (calibration): with ground truth as
+# the trigger it perches on four legs at V = 3 m/s, 90 deg (tests/test_sim.py).
+DEFAULT_TAU_CR_S = 0.24
+DEFAULT_MY_N_MM = 8.0
+
 
 def hover_thrust_n() -> float:
     return MASS_KG * GRAVITY_M_S2 / 4.0

@@ -30,7 +30,8 @@ import numpy as np
 from hil import Device, device_for_url
 from hil.emulator import Emulator
 from reference import ESTIMATORS, Camera, Ema, estimate
-from sim.flight import FlightConfig, FrameRecord, fly
+from sim import params as P
+from sim.flight import FlightConfig, fly
 from sim.model import CeilingPattern
 
 RUN_FORMAT_VERSION = 1
@@ -38,7 +39,7 @@ TRIGGERS = ("device", "reference", "truth")
 TAU_WINDOW_S = 1.0
 TAU_BAND_S = 0.05
 EMA_ALPHA, TAU_CLAMP_S = 0.99, (0.0, 10.0)  # the original's filter (SPEC §2)
-DEFAULT_TAU_CR_S, DEFAULT_MY_N_MM = 0.24, 8.0  # four-leg with the truth trigger (README)
+DEFAULT_TAU_CR_S, DEFAULT_MY_N_MM = P.DEFAULT_TAU_CR_S, P.DEFAULT_MY_N_MM
 
 CSV_COLUMNS = [
     "index", "t_s", "depth_m", "vx_m_s", "vy_m_s", "vz_m_s", "tau_true_s", "of_x_true_per_s", "of_y_true_per_s",
@@ -67,6 +68,7 @@ class FlyOptions:
     seed: int = 0
     out: Path = field(default_factory=lambda: Path("runs/fly"))
     save_frames: bool = False
+    view: bool = False  # MuJoCo's passive viewer, when a display exists
 
     def check(self) -> None:
         if self.estimator not in ESTIMATORS:
@@ -224,7 +226,7 @@ def fly_logged(options: FlyOptions, config: FlightConfig, device: Device, url: s
     interrupted = False
     result = None
     try:
-        result = fly(config, tau_source)
+        result = fly(config, tau_source, view=options.view)
     except KeyboardInterrupt:
         interrupted = True
     finally:

@@ -71,17 +71,18 @@ def golden_paths(args: argparse.Namespace) -> dict:
 def cmd_fly(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
+    from sim import params as P
     from studies import fly
 
-    if args.view:
-        raise UsageError("--view needs a display (MuJoCo's viewer); this machine has none (no DISPLAY)") \
-            if not os.environ.get("DISPLAY") else UsageError("--view is not available in this build")
+    if args.view and not os.environ.get("DISPLAY"):
+        raise UsageError("--view needs a display for MuJoCo's viewer, and DISPLAY is not set")
     options = fly.FlyOptions(device=args.device, fps=args.fps, pattern=args.pattern, period_m=args.L,
                              speed_m_s=args.speed, angle_deg=args.angle, tau_cr_s=args.tau_cr, my_n_mm=args.my,
                              estimator=args.estimator, trigger=args.trigger, start=args.start, d0_m=args.d0,
-                             noise_sigma=args.noise, seed=args.seed, out=Path(args.out), save_frames=args.save_frames)
+                             noise_sigma=args.noise, seed=args.seed, out=Path(args.out), save_frames=args.save_frames,
+                             view=args.view)
     options.check()
-    expected = max(1, int(round((0.6 - min(args.tau_cr, 0.6)) * args.fps)) + 1)
+    expected = max(1, int(round((P.LAUNCH_TAU_S - min(args.tau_cr, P.LAUNCH_TAU_S)) * args.fps)) + 1)
     with tqdm(total=expected, desc="fly", unit="frame", file=sys.stderr, disable=args.quiet) as bar:
         summary = fly.run(options, progress=bar.update)
     run, accuracy = summary["run"], summary["accuracy"]
@@ -146,6 +147,7 @@ def cmd_emulate(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     from reference import ESTIMATORS
+    from sim import params as P
 
     parser = Parser(
         prog="tauhil",
@@ -180,8 +182,10 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("--L", type=float, default=0.25, help="sine period, or checker square [m] (default 0.25)")
     fly.add_argument("--speed", type=float, default=3.0, help="launch speed V [m/s] (default 3)")
     fly.add_argument("--angle", type=float, default=90.0, help="flight angle above horizontal [deg] (default 90)")
-    fly.add_argument("--tau-cr", type=float, default=0.24, help="flip threshold tau_cr [s] (default 0.24)")
-    fly.add_argument("--my", type=float, default=8.0, help="flip moment My [N mm] (default 8)")
+    fly.add_argument("--tau-cr", type=float, default=P.DEFAULT_TAU_CR_S,
+                     help=f"flip threshold tau_cr [s] (default {P.DEFAULT_TAU_CR_S})")
+    fly.add_argument("--my", type=float, default=P.DEFAULT_MY_N_MM,
+                     help=f"flip moment My [N mm] (default {P.DEFAULT_MY_N_MM:g})")
     fly.add_argument("--estimator", choices=list(ESTIMATORS), default="thesis", help="estimator (default thesis)")
     fly.add_argument("--trigger", choices=["device", "reference", "truth"], default="device",
                      help="whose tau triggers the flip (default device)")

@@ -105,3 +105,22 @@ def test_interrupted_run_keeps_a_valid_log(tmp_path):
         rows = list(csv.DictReader(handle))
     assert len(rows) >= 20 and len(rows) == summary["run"]["frames"]
     assert all(math.isfinite(float(r["tau_true_s"])) for r in rows)
+
+
+@pytest.mark.skipif(not __import__("shutil").which("Xvfb"), reason="needs Xvfb for a virtual display")
+def test_view_opens_mujocos_viewer_on_a_display(tmp_path):
+    import os
+
+    display = ":97"
+    xvfb = subprocess.Popen(["Xvfb", display, "-screen", "0", "1024x768x24"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:
+        time.sleep(1.0)
+        env = {**os.environ, "DISPLAY": display}
+        result = subprocess.run([sys.executable, "-m", "tauhil", "fly", "--view", "--quiet", "--out", str(tmp_path)],
+                                capture_output=True, text=True, timeout=300, env=env)
+    finally:
+        xvfb.terminate()
+        xvfb.wait(timeout=10)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.startswith("landing: four-leg")
