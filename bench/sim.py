@@ -25,7 +25,6 @@ import time
 # This script is bench/sim.py: drop its own folder from the path, or it would shadow the sim package.
 sys.path = [p for p in sys.path if os.path.abspath(p or ".") != os.path.dirname(os.path.abspath(__file__))]
 
-import sim  # noqa: E402  (first: it sets MUJOCO_GL before mujoco loads)
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import random
 import signal
 import socket
@@ -17,7 +16,7 @@ import pytest
 from hypothesis import settings, strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, invariant, precondition, rule
 
-from hil import cpx, device_for_url, protocol as p
+from hil import device_for_url, protocol as p
 from hil.emulator import Faults
 from hil.firmware import Firmware
 from tests.hil_fixtures import F_PX, tcp_emulator, thesis_frames

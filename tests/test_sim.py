@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from reference import Camera, Scene, SinePattern, estimate
+from reference import Scene, SinePattern, estimate
 from sim import params as P
 from sim.camera import CameraModel, camera_truth
 from sim.control import MIX, Motors, flip_moment, rotor_thrusts
