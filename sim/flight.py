@@ -12,6 +12,7 @@ after it the camera turns away from the ceiling.
 from __future__ import annotations
 
 import math
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -26,6 +27,7 @@ from sim.landing import Outcome, Perching
 from sim.model import CeilingPattern, build
 
 TRIGGER_MIN_VZ_M_S = 0.5
+MIN_DEPTH_TRACKED_M = 0.1  # the reward's d_min is updated only while farther than this (SPEC §4)
 SETTLE_S = 0.6  # simulated time after the first contact before the outcome is read
 MAX_TIME_S = 4.0
 
@@ -98,6 +100,7 @@ class FlightResult:
     sim_time_s: float = 0.0
     n_frames: int = 0
     trajectory: list[tuple[float, ...]] = field(default_factory=list)  # (t, x, y, z, qw, qx, qy, qz) per frame
+    min_clearance_m: float = math.inf  # closest the body's centre came to the ceiling, while above 0.1 m
 
 
 TauSource = Callable[[np.ndarray, float, CameraTruth], float]
@@ -109,9 +112,10 @@ def truth_tau(frame: np.ndarray, t_s: float, truth: CameraTruth) -> float:
 
 def fly(config: FlightConfig, tau_source: TauSource = truth_tau,
         on_frame: Callable[[FrameRecord], None] | None = None,
-        should_stop: Callable[[], bool] | None = None, view: bool = False) -> FlightResult:
+        should_stop: Callable[[], bool] | None = None, view: bool = False, render: bool = True) -> FlightResult:
     """Fly once; ``on_frame`` sees every frame as it is taken; ``view`` opens MuJoCo's
-    passive viewer (it needs a display) and shows each frame's state."""
+    passive viewer (it needs a display) and shows each frame's state.  With
+    ``render=False`` no image is made (tau_source gets None): for a ground-truth trigger."""
     model = build(config.pattern, config.ceiling_m, config.camera)
     data = mujoco.MjData(model)
     start_z = config.ceiling_m - config.start_depth_m - P.CAMERA_Z_M
@@ -134,12 +138,12 @@ def fly(config: FlightConfig, tau_source: TauSource = truth_tau,
         from mujoco import viewer as mujoco_viewer
 
         viewer = mujoco_viewer.launch_passive(model, data)
-    with CameraModel(model, config.camera, config.noise_sigma, rng) as camera:
+    with (CameraModel(model, config.camera, config.noise_sigma, rng) if render else nullcontext()) as camera:
         step = 0
         while data.time < MAX_TIME_S:
             if not triggered and step % steps_per_frame == 0:
                 truth = camera_truth(model, data, config.ceiling_m)
-                frame = camera.frame(data)
+                frame = camera.frame(data) if render else None
                 tau = tau_source(frame, float(data.time), truth)
                 record = FrameRecord(result.n_frames, float(data.time), truth, float(tau), frame)
                 result.n_frames += 1
@@ -169,6 +173,9 @@ def fly(config: FlightConfig, tau_source: TauSource = truth_tau,
             data.ctrl[:] = motors.step(command, P.TIMESTEP_S)
             mujoco.mj_step(model, data)
             step += 1
+            clearance = config.ceiling_m - float(data.qpos[2])
+            if clearance > MIN_DEPTH_TRACKED_M:
+                result.min_clearance_m = min(result.min_clearance_m, clearance)
             if perching.update(float(data.time)):
                 flip_on = False  # the moment stops at the first contact
                 command = np.zeros(4)

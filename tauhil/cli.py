@@ -101,6 +101,74 @@ def cmd_fly(args: argparse.Namespace) -> int:
     return 0
 
 
+def rollout_conditions(args: argparse.Namespace, tau_cr_s: float = 0.0, my_n_mm: float = 0.0):
+    from studies.rollout import RolloutSpec
+
+    if args.speed <= 0:
+        raise UsageError(f"--speed must be > 0 m/s, got {args.speed}")
+    if not 0 < args.angle <= 90:
+        raise UsageError(f"--angle must be in (0, 90] degrees, got {args.angle}")
+    from sim.flight import FlightConfig
+
+    FlightConfig(fps=args.fps)  # a frame rate must be a whole number of physics steps
+    return RolloutSpec(tau_cr_s, my_n_mm, speed_m_s=args.speed, angle_deg=args.angle, fps=args.fps,
+                       tau_source=args.tau_source, via_device=args.via_device)
+
+
+def cmd_learn(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from studies import learn
+
+    config = learn.LearnConfig(episodes=args.episodes, rollouts=args.rollouts, top_k=args.top_k, seed=args.seed,
+                               conditions=rollout_conditions(args))
+    with tqdm(total=args.episodes * args.rollouts, desc="learn", unit="rollout", file=sys.stderr,
+              disable=args.quiet) as bar:
+        result = learn.run(config, out=Path(args.out), workers=args.workers, progress=bar.update)
+    print(f"learned policy: tau_cr = {result['tau_cr_s']:.3f} s, My = {result['my_n_mm']:.2f} N mm "
+          f"after {args.episodes} episodes of {args.rollouts} rollouts")
+    print(f"wrote {Path(args.out)}/rollouts.csv, distribution.csv, learn.md, convergence.png, rewards.png, policy.json")
+    return 0
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from studies import evaluate
+
+    if args.policy:
+        tau_cr, my = evaluate.policy_from(Path(args.policy))
+    elif args.tau_cr is not None and args.my is not None:
+        tau_cr, my = args.tau_cr, args.my
+    else:
+        raise UsageError("give --policy FILE (from tauhil learn), or both --tau-cr and --my")
+    with tqdm(total=args.flights, desc="evaluate", unit="flight", file=sys.stderr, disable=args.quiet) as bar:
+        summary = evaluate.run(rollout_conditions(args, tau_cr, my), flights=args.flights, seed=args.seed,
+                               out=Path(args.out), workers=args.workers, progress=bar.update)
+    for verdict, value in summary["rates"].items():
+        low, high = value["ci95"]
+        print(f"{verdict:>8}: {100 * value['rate']:5.1f} %  (95 % CI {100 * low:.1f}–{100 * high:.1f} %, "
+              f"{value['count']} of {summary['flights']})")
+    print(f"wrote {Path(args.out)}/evaluate.csv, evaluate.json, evaluate.md, evaluate.png")
+    return 0
+
+
+def add_rollout_options(parser: argparse.ArgumentParser, out: str) -> None:
+    from studies.rollout import TAU_SOURCES
+
+    parser.add_argument("--tau-source", choices=list(TAU_SOURCES), default="truth",
+                        help="what triggers the flip: ground truth, or an estimator on the frames (default truth)")
+    parser.add_argument("--via-device", action="store_true",
+                        help="compute the estimate through the emulated device (real protocol) instead of the host")
+    parser.add_argument("--speed", type=float, default=3.0, help="launch speed [m/s] (default 3)")
+    parser.add_argument("--angle", type=float, default=90.0, help="flight angle [deg] (default 90)")
+    parser.add_argument("--fps", type=positive_int, default=100, help="camera frame rate [1/s] (default 100)")
+    parser.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    parser.add_argument("--workers", type=positive_int, default=2, help="local processes (default 2)")
+    parser.add_argument("--out", default=out, metavar="DIR", help=f"results folder (default {out})")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
 def cmd_golden_generate(args: argparse.Namespace) -> int:
     from golden import commands
 
@@ -199,6 +267,30 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("--view", action="store_true", help="watch in MuJoCo's viewer (needs a display)")
     fly.add_argument("--quiet", action="store_true", help="no progress bar")
     fly.set_defaults(func=cmd_fly)
+
+    lrn = commands.add_parser(
+        "learn", help="learn the landing policy (tau_cr, My) with EPHE",
+        description="EM-based policy hyper-parameter exploration (Habas et al.): truncated normals over "
+                    "(10 tau_cr, My), 8 rollouts per episode, the best 3 re-fit the distribution by reward.  "
+                    "Writes tables and the convergence and reward plots (thesis Figs 3.13-3.14).  Rollouts run in "
+                    "--workers local processes; from Python, studies.learn.run(executor=...) takes any "
+                    "concurrent.futures-style executor (Dask, Ray).")
+    lrn.add_argument("--episodes", type=positive_int, default=20, help="episodes (default 20)")
+    lrn.add_argument("--rollouts", type=positive_int, default=8, help="rollouts per episode (default 8)")
+    lrn.add_argument("--top-k", type=positive_int, default=3, help="best rollouts kept (default 3)")
+    add_rollout_options(lrn, "results/learn")
+    lrn.set_defaults(func=cmd_learn)
+
+    ev = commands.add_parser(
+        "evaluate", help="fly a policy many times; four-leg, two-leg and failure rates with 95 % intervals",
+        description="Fly a policy over --flights seeded, noisy flights and report the landing rates with Wilson "
+                    "95 % intervals, beside the thesis's camera result (23.7 % four-leg, 21.8 % two-leg).")
+    ev.add_argument("--policy", metavar="FILE", help="policy.json from tauhil learn")
+    ev.add_argument("--tau-cr", type=float, help="or: tau_cr [s]")
+    ev.add_argument("--my", type=float, help="and My [N mm]")
+    ev.add_argument("--flights", type=positive_int, default=100, help="flights (default 100)")
+    add_rollout_options(ev, "results/evaluate")
+    ev.set_defaults(func=cmd_evaluate)
 
     emu = commands.add_parser(
         "emulate", help="run the mock AI-deck: the device protocol over TCP (as the ESP32) or a pty (UART)",

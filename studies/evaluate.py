@@ -1,0 +1,107 @@
+"""``tauhil evaluate``: a policy over many seeded, noisy flights, with 95 % intervals.
+
+Each flight gets its own noise seed (seed, seed+1, ...).  The rates of four-leg (>= 3
+pads), two-leg and failed landings come with Wilson score intervals at 95 % (z = 1.96),
+which stay inside [0, 1] and behave at rates near 0 or 1.  Writes evaluate.csv (every
+flight), evaluate.md (the rates) and evaluate.png (the rates with their intervals).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from contextlib import nullcontext
+from dataclasses import replace
+from pathlib import Path
+
+from studies.executors import local_executor, map_rollouts
+from studies.rollout import RolloutSpec
+
+Z_95 = 1.959963984540054
+VERDICTS = ("four-leg", "two-leg", "failed")
+THESIS = {"four-leg": 0.237, "two-leg": 0.218}  # camera estimator, 3 m/s, 90° (thesis §3.5)
+
+
+def wilson(successes: int, n: int, z: float = Z_95) -> tuple[float, float]:
+    """Wilson score interval for a binomial proportion."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return (max(0.0, min(p, centre - half)), min(1.0, max(p, centre + half)))  # rounding can cross p at 0 or 1
+
+
+def policy_from(path: Path) -> tuple[float, float]:
+    try:
+        policy = json.loads(Path(path).read_text())
+        return float(policy["tau_cr_s"]), float(policy["my_n_mm"])
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        raise ValueError(f"cannot read policy {path}: {error}") from None
+
+
+def rates(results: list[dict]) -> dict:
+    n = len(results)
+    out = {}
+    for verdict in VERDICTS:
+        k = sum(r["verdict"] == verdict for r in results)
+        low, high = wilson(k, n)
+        out[verdict] = {"count": k, "rate": k / n if n else math.nan, "ci95": [low, high]}
+    return out
+
+
+def run(spec: RolloutSpec, flights: int = 100, seed: int = 0, out: Path = Path("results/evaluate"), workers: int = 2,
+        executor=None, progress=None) -> dict:
+    if flights < 1:
+        raise ValueError(f"--flights must be >= 1, got {flights}")
+    specs = [replace(spec, seed=seed + k) for k in range(flights)]
+    with local_executor(workers) if executor is None else nullcontext(executor) as pool:
+        results = map_rollouts(specs, pool, progress)
+    summary = {"policy": {"tau_cr_s": spec.tau_cr_s, "my_n_mm": spec.my_n_mm}, "flights": flights,
+               "conditions": {k: v for k, v in vars(spec).items() if k not in ("tau_cr_s", "my_n_mm", "seed")},
+               "rates": rates(results), "thesis_camera": THESIS}
+    write_outputs(Path(out), results, summary)
+    return summary
+
+
+def write_outputs(out: Path, results: list[dict], summary: dict) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    columns = ["seed", "verdict", "pads_attached", "body_contact", "rotor_contact", "impact_pitch_deg",
+               "impact_speed_m_s", "trigger_tau_true_s", "reward"]
+    with (out / "evaluate.csv").open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, columns, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(results)
+    (out / "evaluate.json").write_text(json.dumps(summary, indent=2) + "\n")
+    lines = [f"Policy tau_cr = {summary['policy']['tau_cr_s']:.3f} s, My = {summary['policy']['my_n_mm']:.2f} N mm, "
+             f"{summary['flights']} flights, tau from {summary['conditions']['tau_source']}"
+             f"{' via the device' if summary['conditions']['via_device'] else ''}.", "",
+             "| landing | count | rate | 95 % interval | thesis (camera) |", "| --- | ---: | ---: | --- | ---: |"]
+    for verdict, value in summary["rates"].items():
+        thesis = f"{100 * THESIS[verdict]:.1f} %" if verdict in THESIS else ""
+        lines.append(f"| {verdict} | {value['count']} | {100 * value['rate']:.1f} % | "
+                     f"{100 * value['ci95'][0]:.1f}–{100 * value['ci95'][1]:.1f} % | {thesis} |")
+    (out / "evaluate.md").write_text("\n".join(lines) + "\n")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.5, 3.8))
+    names = list(summary["rates"])
+    values = [summary["rates"][k]["rate"] for k in names]
+    errors = [[v - summary["rates"][k]["ci95"][0] for k, v in zip(names, values)],
+              [summary["rates"][k]["ci95"][1] - v for k, v in zip(names, values)]]
+    ax.bar(names, values, yerr=errors, capsize=6, color=["tab:green", "tab:orange", "tab:red"], alpha=0.8,
+           label="this policy (95 % CI)")
+    for k, name in enumerate(names):
+        if name in THESIS:
+            ax.plot([k - 0.4, k + 0.4], [THESIS[name]] * 2, "k--", label="thesis (camera)" if k == 0 else None)
+    ax.set_ylim(0, 1)
+    ax.set_ylabel("rate")
+    ax.set_title(f"{summary['flights']} flights")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "evaluate.png", dpi=110)
+    plt.close(fig)

@@ -1,0 +1,135 @@
+"""``tauhil learn``: learn the inverted-landing policy (tau_cr, My) with EPHE.
+
+Each episode draws 8 policies from the current distribution (studies.ephe), flies each
+once (studies.rollout) with its own seed, and re-fits the distribution to the best 3.
+Writes to the results folder:
+
+  rollouts.csv       every rollout: episode, policy, outcome, reward
+  distribution.csv   μ and σ of (10 tau_cr, My) before each episode and after the last
+  learn.md           both as tables, and the learned policy
+  convergence.png    μ ± 2σ of each parameter per episode (thesis Fig. 3.13)
+  rewards.png        reward of every rollout with the episode mean (thesis Fig. 3.14)
+  policy.json        the learned distribution, for ``tauhil evaluate --policy``
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from contextlib import nullcontext
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from studies import ephe
+from studies.executors import local_executor, map_rollouts
+from studies.rollout import RolloutSpec
+
+ROLLOUT_COLUMNS = ["episode", "rollout", "theta0", "theta1", "tau_cr_s", "my_n_mm", "seed", "reward", "verdict",
+                   "pads_attached", "body_contact", "rotor_contact", "impact_pitch_deg", "impact_speed_m_s",
+                   "min_clearance_m", "trigger_tau_true_s"]
+
+
+@dataclass(frozen=True)
+class LearnConfig:
+    episodes: int = 20
+    rollouts: int = ephe.ROLLOUTS
+    top_k: int = ephe.TOP_K
+    seed: int = 0
+    conditions: RolloutSpec = RolloutSpec(tau_cr_s=0.0, my_n_mm=0.0)  # speed, angle, fps, tau source
+
+    def __post_init__(self) -> None:
+        if self.episodes < 1 or self.rollouts < 1 or not 1 <= self.top_k <= self.rollouts:
+            raise ValueError("need episodes >= 1, rollouts >= 1 and 1 <= top_k <= rollouts")
+
+
+def run(config: LearnConfig = LearnConfig(), out: Path = Path("results/learn"), workers: int = 2, executor=None,
+        progress=None) -> dict:
+    """Learn; returns {"mu", "sigma", "history"}.  ``executor`` overrides the local pool."""
+    rng = np.random.default_rng(config.seed)
+    distribution = ephe.initial()
+    history, rows = [(distribution.mu.copy(), distribution.sigma.copy())], []
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    with local_executor(workers) if executor is None else nullcontext(executor) as pool:
+        for episode in range(config.episodes):
+            thetas = distribution.sample(config.rollouts, rng)
+            seeds = rng.integers(0, 2**31 - 1, size=config.rollouts)
+            specs = [replace(config.conditions, tau_cr_s=ephe.to_flight(t)[0], my_n_mm=ephe.to_flight(t)[1],
+                             seed=int(s)) for t, s in zip(thetas, seeds)]
+            results = map_rollouts(specs, pool, progress)
+            rewards = np.array([r["reward"] for r in results])
+            for k, (theta, result) in enumerate(zip(thetas, results)):
+                rows.append({"episode": episode, "rollout": k, "theta0": theta[0], "theta1": theta[1], **result})
+            distribution = distribution.update(thetas, rewards, config.top_k)
+            history.append((distribution.mu.copy(), distribution.sigma.copy()))
+            write_outputs(out, rows, history, config)
+    tau_cr, my = ephe.to_flight(distribution.mu)
+    return {"mu": distribution.mu.tolist(), "sigma": distribution.sigma.tolist(), "tau_cr_s": tau_cr, "my_n_mm": my,
+            "history": [(m.tolist(), s.tolist()) for m, s in history], "rollouts": len(rows)}
+
+
+def write_outputs(out: Path, rows: list[dict], history: list, config: LearnConfig) -> None:
+    """Rewritten after every episode, so an interrupted run keeps what it learned."""
+    with (out / "rollouts.csv").open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, ROLLOUT_COLUMNS, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
+    with (out / "distribution.csv").open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["episode", "mu_theta0", "mu_theta1", "sigma_theta0", "sigma_theta1"])
+        for k, (mu, sigma) in enumerate(history):
+            writer.writerow([k, *mu, *sigma])
+    mu, sigma = history[-1]
+    policy = {"format_version": 1, "mu": list(map(float, mu)), "sigma": list(map(float, sigma)),
+              "tau_cr_s": float(mu[0]) / 10.0, "my_n_mm": float(mu[1]), "episodes": len(history) - 1,
+              "conditions": {k: v for k, v in vars(config.conditions).items() if k not in ("tau_cr_s", "my_n_mm")}}
+    (out / "policy.json").write_text(json.dumps(policy, indent=2) + "\n")
+    lines = ["| episode | μ(10 tau_cr) | μ(My) [N mm] | σ(10 tau_cr) | σ(My) | mean reward | four-leg |",
+             "| ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    for k in range(len(history) - 1):
+        episode_rows = [r for r in rows if r["episode"] == k]
+        m, s = history[k]
+        lines.append(f"| {k} | {m[0]:.3f} | {m[1]:.3f} | {s[0]:.3f} | {s[1]:.3f} | "
+                     f"{np.mean([r['reward'] for r in episode_rows]):.1f} | "
+                     f"{sum(r['verdict'] == 'four-leg' for r in episode_rows)}/{len(episode_rows)} |")
+    (out / "learn.md").write_text(
+        f"# EPHE learning ({config.conditions.tau_source} tau, V = {config.conditions.speed_m_s} m/s, "
+        f"{config.conditions.angle_deg}°, {config.conditions.fps} FPS)\n\n" + "\n".join(lines) +
+        f"\n\nLearned policy: tau_cr = {mu[0] / 10:.3f} s, My = {mu[1]:.2f} N mm "
+        f"(σ = {sigma[0] / 10:.3f} s, {sigma[1]:.2f} N mm).\n")
+    plot(out, rows, history)
+
+
+def plot(out: Path, rows: list[dict], history: list) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    episodes = np.arange(len(history))
+    mu = np.array([m for m, _ in history])
+    sigma = np.array([s for _, s in history])
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for i, (label, colour) in enumerate((("10 tau_cr [s]", "tab:blue"), ("My [N mm]", "tab:orange"))):
+        ax.plot(episodes, mu[:, i], "--", color=colour, label=label)
+        ax.fill_between(episodes, mu[:, i] - 2 * sigma[:, i], mu[:, i] + 2 * sigma[:, i], color=colour, alpha=0.2)
+    ax.set_xlabel("episode")
+    ax.set_ylabel("policy parameter (mean ± 2σ)")
+    ax.set_title("Policy convergence (thesis Fig. 3.13)")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "convergence.png", dpi=110)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot([r["episode"] for r in rows], [r["reward"] for r in rows], ".", alpha=0.6, label="rollout")
+    means = [np.mean([r["reward"] for r in rows if r["episode"] == k]) for k in range(len(history) - 1)]
+    ax.plot(range(len(means)), means, "-", color="black", label="episode mean")
+    ax.set_xlabel("episode")
+    ax.set_ylabel("reward")
+    ax.set_title("Reward per rollout (thesis Fig. 3.14)")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "rewards.png", dpi=110)
+    plt.close(fig)
