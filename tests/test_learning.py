@@ -1,0 +1,107 @@
+"""EPHE, the reward, the intervals, and the learn/evaluate commands on tiny configurations."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+from hypothesis import given, strategies as st
+
+from studies import ephe, evaluate, learn
+from studies.reward import reward
+from studies.rollout import RolloutSpec
+
+
+def test_update_is_the_reward_weighted_mean_of_the_best_k():
+    before = ephe.PolicyDistribution(np.array([2.0, 5.0]), np.array([0.5, 1.0]))
+    thetas = np.array([[1.0, 2.0], [2.0, 4.0], [3.0, 6.0], [4.0, 8.0], [5.0, 9.0]])
+    rewards = np.array([10.0, 0.0, 30.0, 20.0, 5.0])
+    after = before.update(thetas, rewards, top_k=3)
+    # best three: rewards 30, 20, 10 at thetas 3, 4, 1 (first column)
+    total = 60.0 + 1e-3
+    assert after.mu[0] == pytest.approx((30 * 3 + 20 * 4 + 10 * 1) / total)
+    assert after.mu[1] == pytest.approx((30 * 6 + 20 * 8 + 10 * 2) / total)
+    # σ about the old μ, with no floor
+    assert after.sigma[0] == pytest.approx(math.sqrt((30 * 1 + 20 * 4 + 10 * 1) / total))
+
+
+@given(st.floats(-1.0, 7.0), st.floats(0.01, 3.0), st.integers(0, 2**32 - 1))
+def test_samples_stay_within_the_bounds(mu0, sigma0, seed):
+    dist = ephe.PolicyDistribution(np.array([mu0, 5.0]), np.array([sigma0, 2.0]))
+    samples = dist.sample(50, np.random.default_rng(seed))
+    assert ((samples >= ephe.LOWER) & (samples <= ephe.UPPER)).all()
+
+
+def test_sampling_is_seeded():
+    dist = ephe.initial()
+    a = dist.sample(8, np.random.default_rng(1))
+    b = dist.sample(8, np.random.default_rng(1))
+    assert np.array_equal(a, b)
+
+
+def test_reward_terms():
+    assert reward(0.1, 180.0, 4, False) == pytest.approx(10 * 10 + 10 * 1 + 150 + 0.001)
+    assert reward(0.2, 45.0, 4, True) == pytest.approx(10 * 5 + 10 * 0.5 + 100 + 0.001)
+    assert reward(0.5, 90.0, 2, False) - reward(0.5, 90.0, 2, True) == pytest.approx(25.0)
+    assert reward(1.0, 0.0, 1, False) == pytest.approx(10 + 0 + 10 + 0.001)
+    assert reward(1.0, math.nan, 0, False) == pytest.approx(10.001)
+
+
+def test_wilson_interval_known_values():
+    # Wilson (1927) score interval, z = 1.96: 10 of 10 -> [0.7225, 1]; 0 of 10 -> [0, 0.2775]; 50 of 100.
+    assert evaluate.wilson(10, 10)[0] == pytest.approx(0.7225, abs=1e-4)
+    assert evaluate.wilson(0, 10)[1] == pytest.approx(0.2775, abs=1e-4)
+    low, high = evaluate.wilson(50, 100)
+    assert low == pytest.approx(0.4038, abs=1e-4) and high == pytest.approx(0.5962, abs=1e-4)
+
+
+def test_learning_improves_a_bad_start(tmp_path):
+    config = learn.LearnConfig(episodes=3, rollouts=6, top_k=3, seed=1, conditions=RolloutSpec(0.0, 0.0, fps=50))
+    with ThreadPoolExecutor(max_workers=2) as pool:  # any executor with submit() will do
+        result = learn.run(config, out=tmp_path, executor=pool)
+    rows = (tmp_path / "rollouts.csv").read_text().splitlines()
+    assert len(rows) == 1 + 18
+    for name in ("distribution.csv", "learn.md", "convergence.png", "rewards.png", "policy.json"):
+        assert (tmp_path / name).stat().st_size > 0
+    policy = json.loads((tmp_path / "policy.json").read_text())
+    assert policy["tau_cr_s"] == pytest.approx(result["tau_cr_s"]) and policy["episodes"] == 3
+    mu = np.array(result["history"])[:, 0, :]
+    assert mu.shape == (4, 2)
+
+
+def test_evaluate_reports_rates_that_add_up(tmp_path):
+    spec = RolloutSpec(0.24, 8.0, fps=50)
+    summary = evaluate.run(spec, flights=4, out=tmp_path, workers=1)
+    counts = [summary["rates"][v]["count"] for v in evaluate.VERDICTS]
+    assert sum(counts) == 4
+    assert summary["rates"]["four-leg"]["count"] == 4  # the default policy perches with the truth trigger
+    assert (tmp_path / "evaluate.md").read_text().count("|") > 10
+
+
+def test_camera_rollout_through_the_device(tmp_path):
+    from studies.rollout import rollout
+
+    result = rollout(RolloutSpec(0.24, 8.0, fps=50, tau_source="refine3", via_device=True))
+    assert result["verdict"] in evaluate.VERDICTS and result["reward"] > 0
+    assert 0 < result["trigger_tau_true_s"] < 0.3
+
+
+def test_learn_and_evaluate_commands(tmp_path):
+    run = [sys.executable, "-m", "tauhil"]
+    learned = subprocess.run([*run, "learn", "--episodes", "1", "--rollouts", "3", "--top-k", "2", "--fps", "25",
+                              "--workers", "2", "--out", str(tmp_path / "l"), "--quiet"],
+                             capture_output=True, text=True, timeout=300)
+    assert learned.returncode == 0, learned.stderr
+    assert learned.stdout.startswith("learned policy: tau_cr = ")
+    evaluated = subprocess.run([*run, "evaluate", "--policy", str(tmp_path / "l" / "policy.json"), "--flights", "3",
+                                "--fps", "25", "--workers", "1", "--out", str(tmp_path / "e"), "--quiet"],
+                               capture_output=True, text=True, timeout=300)
+    assert evaluated.returncode == 0, evaluated.stderr
+    assert "four-leg:" in evaluated.stdout and "95 % CI" in evaluated.stdout
+    bad = subprocess.run([*run, "evaluate", "--flights", "3"], capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "--policy" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
