@@ -153,6 +153,28 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_study(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from studies import sweeps
+
+    todo = sweeps.conditions(args.study, args.seed)
+    with tqdm(total=len(todo), desc=f"study {args.study}", unit="flight", file=sys.stderr, disable=args.quiet) as bar:
+        sweeps.run(args.study, out=Path(args.out), seed=args.seed, workers=args.workers, progress=bar.update)
+    folder = Path(args.out) / f"study-{args.study}"
+    print((folder / f"{args.study}.md").read_text(), end="")
+    print(f"wrote {folder}/{args.study}.csv, {args.study}.md, {args.study}.png")
+    return 0
+
+
+def cmd_results(args: argparse.Namespace) -> int:
+    from studies import report
+
+    path = report.run(results=Path(args.results), out=Path(args.out))
+    print(f"wrote {path}")
+    return 0
+
+
 def add_rollout_options(parser: argparse.ArgumentParser, out: str) -> None:
     from studies.rollout import TAU_SOURCES
 
@@ -267,6 +289,27 @@ def build_parser() -> argparse.ArgumentParser:
     fly.add_argument("--view", action="store_true", help="watch in MuJoCo's viewer (needs a display)")
     fly.add_argument("--quiet", action="store_true", help="no progress bar")
     fly.set_defaults(func=cmd_fly)
+
+    sty = commands.add_parser(
+        "study", help="the thesis's estimator studies on MuJoCo frames: pattern, fps or stride",
+        description="Fly the thesis's conditions once per condition (ground-truth trigger, so every estimator "
+                    "sees the same frames) and score thesis, centered and refine3 on tau < 1 s.  pattern: checker "
+                    "against sine, raw against smoothed, and the L sweep (15 periods) with the best L; fps: 25, "
+                    "50, 100; stride: N = 1..32 with the work fraction (Table 3.1).")
+    sty.add_argument("study", choices=["pattern", "fps", "stride"])
+    sty.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+    sty.add_argument("--workers", type=positive_int, default=2, help="local processes (default 2)")
+    sty.add_argument("--out", default="results", metavar="DIR", help="results folder (default results)")
+    sty.add_argument("--quiet", action="store_true", help="no progress bar")
+    sty.set_defaults(func=cmd_study)
+
+    res = commands.add_parser(
+        "results", help="write docs/RESULTS.md from the results folder, beside the thesis's numbers",
+        description="Collect every table and figure under --results (from tauhil study, learn and evaluate) "
+                    "into one Markdown report, with the thesis's figures and numbers beside ours.")
+    res.add_argument("--results", default="results", metavar="DIR", help="results folder (default results)")
+    res.add_argument("--out", default="docs/RESULTS.md", metavar="FILE", help="report (default docs/RESULTS.md)")
+    res.set_defaults(func=cmd_results)
 
     lrn = commands.add_parser(
         "learn", help="learn the landing policy (tau_cr, My) with EPHE",

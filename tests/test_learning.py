@@ -105,3 +105,37 @@ def test_learn_and_evaluate_commands(tmp_path):
     assert "four-leg:" in evaluated.stdout and "95 % CI" in evaluated.stdout
     bad = subprocess.run([*run, "evaluate", "--flights", "3"], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "--policy" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_study_conditions_follow_the_thesis():
+    from studies import sweeps
+
+    pattern = sweeps.conditions("pattern")
+    sweep = [c for c in pattern if c.label.startswith("L = ")]
+    assert len(sweep) == 15 and {1.0, 0.5, 0.1, 0.25} <= {c.period_m for c in sweep}
+    assert {(c.pattern, c.smooth) for c in pattern[:4]} == {("checker", False), ("checker", True), ("sine", False),
+                                                             ("sine", True)}
+    assert [c.fps for c in sweeps.conditions("fps")] == [25, 50, 100]
+    assert [c.stride for c in sweeps.conditions("stride")] == [1, 2, 4, 8, 16, 32]
+    with pytest.raises(ValueError, match="unknown study"):
+        sweeps.conditions("colour")
+
+
+def test_one_study_condition_scores_every_estimator():
+    from studies import sweeps
+
+    rows = sweeps.condition_errors(sweeps.Condition("25 FPS", fps=25))
+    by_name = {r["estimator"]: r for r in rows}
+    assert set(by_name) == {"thesis", "centered", "refine3"}
+    assert all(r["n"] > 5 and r["invalid"] == 0 for r in rows)
+    # On MuJoCo frames at 25 FPS, as on analytic ones, refinement removes the single pass's bias.
+    assert by_name["refine3"]["rms_err_s"] < 0.1 * by_name["thesis"]["rms_err_s"]
+
+
+def test_results_report_says_what_is_missing(tmp_path):
+    from studies import report
+
+    path = report.run(results=tmp_path / "none", out=tmp_path / "docs" / "RESULTS.md")
+    text = path.read_text()
+    assert "*Not run yet: `tauhil study pattern` writes it.*" in text
+    assert "23.7 % four-leg" in text and "L = 0.25 m" in text

@@ -1,0 +1,169 @@
+"""The thesis's estimator studies on MuJoCo frames: ceiling pattern, frame rate, stride.
+
+Each condition is one flight at the thesis's conditions (V = 3 m/s, 90°, noise 0.005,
+8-bit, from d = 2 m so that tau runs from 0.67 s down to the flip), flown with the
+ground-truth trigger so that every estimator sees the same frames.  Every estimator
+(thesis, centered, refine3) then runs over those frames; its error is estimate minus
+truth at the instant the estimate refers to, over frames with true tau < 1 s.
+Gaussian-smoothed variants blur each frame (σ = 1 px) before estimating (thesis §3.2).
+
+``run(study)`` writes <study>.csv, <study>.md and <study>.png to the results folder.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from reference import ESTIMATORS, estimate, stride_cost
+from reference.scene import gaussian_blur
+
+STUDIES = ("pattern", "fps", "stride")
+L_SWEEP_M = (1.0, 0.5, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.55, 0.6, 0.65, 0.7, 0.75)  # 15 patterns
+STRIDES = (1, 2, 4, 8, 16, 32)
+SMOOTH_SIGMA_PX = 1.0
+TAU_WINDOW_S = 1.0
+
+
+@dataclass(frozen=True)
+class Condition:
+    label: str
+    pattern: str = "sine"
+    period_m: float = 0.25
+    smooth: bool = False
+    fps: int = 100
+    stride: int = 1
+    seed: int = 0
+
+
+def conditions(study: str, seed: int = 0) -> list[Condition]:
+    if study == "pattern":
+        base = [Condition("checker raw", "checker", 0.05, seed=seed),
+                Condition("checker smoothed", "checker", 0.05, True, seed=seed),
+                Condition("sine raw", "sine", 0.25, seed=seed), Condition("sine smoothed", "sine", 0.25, True, seed=seed)]
+        return base + [Condition(f"L = {L:g} m", "sine", L, seed=seed) for L in L_SWEEP_M]
+    if study == "fps":
+        return [Condition(f"{fps} FPS", fps=fps, seed=seed) for fps in (25, 50, 100)]
+    if study == "stride":
+        return [Condition(f"N = {n}", stride=n, seed=seed) for n in STRIDES]
+    raise ValueError(f"unknown study {study!r}; expected one of {', '.join(STUDIES)}")
+
+
+def condition_errors(condition: Condition) -> list[dict]:
+    """Fly the condition once and score every estimator on its frames (top-level: pickles)."""
+    from sim import params as P
+    from sim.flight import FlightConfig, fly
+    from sim.model import CeilingPattern
+
+    frames, truths = [], []
+    config = FlightConfig(pattern=CeilingPattern(condition.pattern, condition.period_m), fps=condition.fps,
+                          start="d0", d0_m=2.0, tau_cr_s=P.DEFAULT_TAU_CR_S, my_n_mm=P.DEFAULT_MY_N_MM,
+                          seed=condition.seed)
+
+    def collect(frame, t_s, truth):
+        frames.append(gaussian_blur(frame / 255.0, SMOOTH_SIGMA_PX) if condition.smooth else frame)
+        truths.append(truth)
+        return truth.tau_s
+
+    fly(config, collect)
+    dt = 1.0 / condition.fps
+    rows = []
+    for name, settings in ESTIMATORS.items():
+        errors = []
+        for k in range(1, len(frames)):
+            result = estimate(frames[k - 1], frames[k], dt, stride=condition.stride, **settings)
+            true_tau = truths[k].tau_s if settings["scheme"] == "thesis" else 0.5 * (truths[k].tau_s + truths[k - 1].tau_s)
+            if 0 < true_tau < TAU_WINDOW_S:
+                errors.append(result.tau_s - true_tau if result.valid else math.inf)
+        errors = np.array(errors)
+        finite = errors[np.isfinite(errors)]
+        rows.append({**asdict(condition), "estimator": name, "n": len(errors), "invalid": int(np.sum(~np.isfinite(errors))),
+                     "max_abs_err_s": float(np.max(np.abs(finite))) if finite.size else math.nan,
+                     "rms_err_s": float(np.sqrt(np.mean(finite ** 2))) if finite.size else math.nan,
+                     "work_fraction": stride_cost(condition.stride, 160)})
+    return rows
+
+
+def run(study: str, out: Path = Path("results"), seed: int = 0, workers: int = 2, executor=None, progress=None) -> list[dict]:
+    from contextlib import nullcontext
+
+    from studies.executors import local_executor
+
+    todo = conditions(study, seed)
+    with local_executor(workers) if executor is None else nullcontext(executor) as pool:
+        if pool is None:
+            chunks = []
+            for c in todo:
+                chunks.append(condition_errors(c))
+                if progress:
+                    progress(1)
+        else:
+            futures = [pool.submit(condition_errors, c) for c in todo]
+            chunks = []
+            for f in futures:
+                chunks.append(f.result())
+                if progress:
+                    progress(1)
+    rows = [row for chunk in chunks for row in chunk]
+    write_outputs(study, rows, Path(out) / f"study-{study}")
+    return rows
+
+
+def best_period(rows: list[dict], estimator: str = "thesis") -> float:
+    """The L of the sweep with the smallest RMS tau error for ``estimator``."""
+    sweep = [r for r in rows if r["label"].startswith("L = ") and r["estimator"] == estimator]
+    return min(sweep, key=lambda r: r["rms_err_s"])["period_m"]
+
+
+def write_outputs(study: str, rows: list[dict], out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    columns = ["label", "pattern", "period_m", "smooth", "fps", "stride", "work_fraction", "estimator", "n", "invalid",
+               "max_abs_err_s", "rms_err_s", "seed"]
+    with (out / f"{study}.csv").open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, columns, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
+    labels = list(dict.fromkeys(r["label"] for r in rows))
+    names = list(ESTIMATORS)
+    header = "| condition |" + ("work |" if study == "stride" else "") + "".join(
+        f" {n} max / RMS [s] |" for n in names)
+    lines = [header, "| --- |" + ("---: |" if study == "stride" else "") + " ---: |" * len(names)]
+    for label in labels:
+        cells = {r["estimator"]: r for r in rows if r["label"] == label}
+        work = f" {100 * cells[names[0]]['work_fraction']:.3f} % |" if study == "stride" else ""
+        lines.append(f"| {label} |{work}" + "".join(
+            f" {cells[n]['max_abs_err_s']:.4f} / {cells[n]['rms_err_s']:.4f} |" for n in names))
+    text = "\n".join(lines) + "\n"
+    if study == "pattern":
+        text += f"\nBest L (smallest RMS tau error, thesis estimator): {best_period(rows):g} m; " \
+                f"refine3: {best_period(rows, 'refine3'):g} m.\n"
+    (out / f"{study}.md").write_text(text)
+    fig, ax = plt.subplots(figsize=(7.5, 4))
+    subset = [lab for lab in labels if lab.startswith("L = ")] if study == "pattern" else labels
+    x = {"pattern": lambda lab: float(lab.split()[2]), "fps": lambda lab: int(lab.split()[0]),
+         "stride": lambda lab: int(lab.split()[2])}[study]
+    for name in names:
+        points = sorted((x(lab), next(r for r in rows if r["label"] == lab and r["estimator"] == name)["rms_err_s"])
+                        for lab in subset)
+        ax.plot(*zip(*points), "o-", label=name)
+    ax.axhline(0.05, color="grey", linestyle="--", linewidth=0.8, label="0.05 s")
+    ax.set_yscale("log")
+    ax.set_xlabel({"pattern": "sine period L [m]", "fps": "frame rate [1/s]", "stride": "stride N"}[study])
+    ax.set_ylabel("RMS tau error for tau < 1 s [s]")
+    if study == "stride":
+        ax.set_xscale("log", base=2)
+    ax.set_title({"pattern": "Ceiling pattern period (thesis Figs 3.5-3.8)", "fps": "Frame rate (thesis Figs 3.9-3.11)",
+                  "stride": "Stride (thesis Fig. 3.12, Table 3.1)"}[study])
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / f"{study}.png", dpi=110)
+    plt.close(fig)
