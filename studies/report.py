@@ -8,7 +8,6 @@ Markdown file.  Sections whose results are missing say which command makes them.
 from __future__ import annotations
 
 import datetime
-import json
 import shutil
 from pathlib import Path
 
@@ -57,16 +56,23 @@ def run(results: Path = Path("results"), out: Path = Path("docs/RESULTS.md")) ->
                   copy_figure(md.parent / "rewards.png", figures, f"{name}-rewards.png"), ""]
     if not learned:
         parts += ["*Not run yet: `tauhil learn` writes it.*", ""]
-    evaluated = sorted(results.glob("evaluate*/evaluate.json"))
+    evaluated = sorted(results.glob("evaluate*/evaluate.md"))
     for path in evaluated:
         name = path.parent.name
-        summary = json.loads(path.read_text())
         parts += [f"### {name}", "", (path.parent / "evaluate.md").read_text().strip(), "",
                   copy_figure(path.parent / "evaluate.png", figures, f"{name}.png"), ""]
-        _ = summary
     if not evaluated:
         parts += ["*Not run yet: `tauhil evaluate` writes it.*", ""]
     parts += [f"> {THESIS['learn']}", ""]
+    parts += ["## Beyond the thesis: every flight condition", "", "`tauhil study conditions`", ""]
+    folder = results / "study-conditions"
+    if (folder / "conditions.md").is_file():
+        parts += [(folder / "conditions.md").read_text().strip(), "",
+                  copy_figure(folder / "conditions.png", figures, "conditions.png"), ""]
+    else:
+        parts += ["*Not run yet: `tauhil study conditions` writes it.*", ""]
+    parts += ["> The thesis evaluated only 3 m/s at 90° with the camera; Habas et al. report nearly 100 % with "
+              "motion capture over 0.25–4 m/s and 20–90°.", ""]
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text("\n".join(parts))
     return out

@@ -158,6 +158,17 @@ def cmd_study(args: argparse.Namespace) -> int:
 
     from studies import sweeps
 
+    if args.study == "conditions":
+        from studies import conditions
+
+        sources = args.tau_sources
+        total = len(sources) * len(conditions.SPEEDS_M_S) * len(conditions.ANGLES_DEG)
+        with tqdm(total=total, desc="study conditions", unit="condition", file=sys.stderr, disable=args.quiet) as bar:
+            conditions.run(sources, episodes=args.episodes, flights=args.flights, seed=args.seed,
+                           out=Path(args.out) / "study-conditions", workers=args.workers, progress=bar.update)
+        print((Path(args.out) / "study-conditions" / "conditions.md").read_text(), end="")
+        return 0
+
     todo = sweeps.conditions(args.study, args.seed)
     with tqdm(total=len(todo), desc=f"study {args.study}", unit="flight", file=sys.stderr, disable=args.quiet) as bar:
         sweeps.run(args.study, out=Path(args.out), seed=args.seed, workers=args.workers, progress=bar.update)
@@ -296,7 +307,13 @@ def build_parser() -> argparse.ArgumentParser:
                     "sees the same frames) and score thesis, centered and refine3 on tau < 1 s.  pattern: checker "
                     "against sine, raw against smoothed, and the L sweep (15 periods) with the best L; fps: 25, "
                     "50, 100; stride: N = 1..32 with the work fraction (Table 3.1).")
-    sty.add_argument("study", choices=["pattern", "fps", "stride"])
+    sty.add_argument("study", choices=["pattern", "fps", "stride", "conditions"],
+                     help="conditions: beyond the thesis, learn and evaluate a policy for V in {1,2,3,4} m/s x "
+                          "angle in {30,60,90} deg, per tau source")
+    sty.add_argument("--tau-sources", nargs="+", default=["truth", "refine3"], metavar="SOURCE",
+                     help="for conditions: truth and/or estimators (default truth refine3)")
+    sty.add_argument("--episodes", type=positive_int, default=10, help="for conditions: EPHE episodes (default 10)")
+    sty.add_argument("--flights", type=positive_int, default=30, help="for conditions: evaluation flights (default 30)")
     sty.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
     sty.add_argument("--workers", type=positive_int, default=2, help="local processes (default 2)")
     sty.add_argument("--out", default="results", metavar="DIR", help="results folder (default results)")

@@ -1,0 +1,95 @@
+"""Beyond the thesis: learn and evaluate a landing policy for each flight condition.
+
+For each speed V [m/s] × flight angle φ [deg] and each tau source, EPHE learns a
+policy (studies.learn), then ``flights`` seeded noisy flights evaluate it
+(studies.evaluate).  Writes conditions.csv and conditions.md: the four-leg rate with its
+95 % interval per condition and tau source, and the learned (tau_cr, My); plus
+conditions.png, a heat map of four-leg rates per tau source.
+
+Note the trigger needs a climb rate above 0.5 m/s (SPEC §4): at V sin φ <= 0.5 m/s it
+never fires, and those conditions fail by construction.
+"""
+
+from __future__ import annotations
+
+import csv
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from studies import evaluate, learn
+from studies.rollout import RolloutSpec
+
+SPEEDS_M_S = (1.0, 2.0, 3.0, 4.0)
+ANGLES_DEG = (30.0, 60.0, 90.0)
+
+
+def run(tau_sources=("truth", "refine3"), speeds=SPEEDS_M_S, angles=ANGLES_DEG, episodes: int = 10,
+        flights: int = 30, fps: int = 100, seed: int = 0, out: Path = Path("results/study-conditions"),
+        workers: int = 2, progress=None) -> list[dict]:
+    out = Path(out)
+    rows = []
+    for source in tau_sources:
+        for speed in speeds:
+            for angle in angles:
+                tag = f"{source}-v{speed:g}-a{angle:g}"
+                base = RolloutSpec(0.0, 0.0, speed_m_s=speed, angle_deg=angle, fps=fps, tau_source=source)
+                learned = learn.run(learn.LearnConfig(episodes=episodes, seed=seed, conditions=base),
+                                    out=out / "runs" / f"learn-{tag}", workers=workers)
+                policy = replace(base, tau_cr_s=learned["tau_cr_s"], my_n_mm=learned["my_n_mm"])
+                summary = evaluate.run(policy, flights=flights, seed=seed + 10_000, out=out / "runs" / f"evaluate-{tag}",
+                                       workers=workers)
+                four = summary["rates"]["four-leg"]
+                rows.append({"tau_source": source, "speed_m_s": speed, "angle_deg": angle,
+                             "tau_cr_s": learned["tau_cr_s"], "my_n_mm": learned["my_n_mm"],
+                             "four_leg_rate": four["rate"], "ci_low": four["ci95"][0], "ci_high": four["ci95"][1],
+                             "two_leg_rate": summary["rates"]["two-leg"]["rate"], "flights": flights,
+                             "episodes": episodes})
+                write_outputs(out, rows)
+                if progress is not None:
+                    progress(1)
+    return rows
+
+
+def write_outputs(out: Path, rows: list[dict]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    with (out / "conditions.csv").open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    lines = ["| tau source | V [m/s] | φ [deg] | learned tau_cr [s] | My [N mm] | four-leg | 95 % interval | two-leg |",
+             "| --- | ---: | ---: | ---: | ---: | ---: | --- | ---: |"]
+    for r in rows:
+        lines.append(f"| {r['tau_source']} | {r['speed_m_s']:g} | {r['angle_deg']:g} | {r['tau_cr_s']:.3f} | "
+                     f"{r['my_n_mm']:.2f} | {100 * r['four_leg_rate']:.0f} % | {100 * r['ci_low']:.0f}–"
+                     f"{100 * r['ci_high']:.0f} % | {100 * r['two_leg_rate']:.0f} % |")
+    episodes, flights = rows[0]["episodes"], rows[0]["flights"]
+    (out / "conditions.md").write_text(f"EPHE with {episodes} episodes per condition, evaluated over {flights} "
+                                       f"flights.\n\n" + "\n".join(lines) + "\n")
+    sources = list(dict.fromkeys(r["tau_source"] for r in rows))
+    fig, axes = plt.subplots(1, len(sources), figsize=(4.2 * len(sources), 3.4), squeeze=False)
+    for ax, source in zip(axes[0], sources):
+        speeds = sorted({r["speed_m_s"] for r in rows})
+        angles = sorted({r["angle_deg"] for r in rows})
+        grid = np.full((len(angles), len(speeds)), np.nan)
+        for r in rows:
+            if r["tau_source"] == source:
+                grid[angles.index(r["angle_deg"]), speeds.index(r["speed_m_s"])] = r["four_leg_rate"]
+        image = ax.imshow(grid, vmin=0, vmax=1, origin="lower", cmap="viridis")
+        ax.set_xticks(range(len(speeds)), [f"{v:g}" for v in speeds])
+        ax.set_yticks(range(len(angles)), [f"{a:g}" for a in angles])
+        ax.set_xlabel("V [m/s]")
+        ax.set_ylabel("flight angle [deg]")
+        ax.set_title(f"four-leg rate, tau from {source}")
+        for (i, j), value in np.ndenumerate(grid):
+            if np.isfinite(value):
+                ax.text(j, i, f"{100 * value:.0f}%", ha="center", va="center", color="white", fontsize=8)
+    fig.colorbar(image, ax=axes[0].tolist(), shrink=0.8)
+    fig.savefig(out / "conditions.png", dpi=110)
+    plt.close(fig)
