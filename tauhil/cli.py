@@ -342,9 +342,9 @@ def build_parser() -> argparse.ArgumentParser:
     lrn.set_defaults(func=cmd_learn)
 
     ev = commands.add_parser(
-        "evaluate", help="fly a policy many times; four-leg, two-leg and failure rates with 95 % intervals",
+        "evaluate", help="fly a policy many times; four-leg, two-leg and failure rates with 95 %% intervals",
         description="Fly a policy over --flights seeded, noisy flights and report the landing rates with Wilson "
-                    "95 % intervals, beside the thesis's camera result (23.7 % four-leg, 21.8 % two-leg).")
+                    "95 %% intervals, beside the thesis's camera result (23.7 %% four-leg, 21.8 %% two-leg).")
     ev.add_argument("--policy", metavar="FILE", help="policy.json from tauhil learn")
     ev.add_argument("--tau-cr", type=float, help="or: tau_cr [s]")
     ev.add_argument("--my", type=float, help="and My [N mm]")

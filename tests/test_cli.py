@@ -12,7 +12,8 @@ def tauhil(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "tauhil", *args], capture_output=True, text=True, timeout=600)
 
 
-@pytest.mark.parametrize("args", [[], ["accuracy"], ["golden"], ["golden", "generate"], ["golden", "check"]])
+@pytest.mark.parametrize("args", [[], ["accuracy"], ["fly"], ["emulate"], ["learn"], ["evaluate"], ["study"],
+                                  ["results"], ["golden"], ["golden", "generate"], ["golden", "check"]])
 def test_help_explains_each_command(args):
     result = tauhil(*args, "--help")
     assert result.returncode == 0
