@@ -33,19 +33,23 @@ def local_executor(workers: int):
         yield pool
 
 
-def map_rollouts(specs, executor=None, progress=None) -> list[dict]:
-    """Results of ``rollout`` for each spec, in the specs' order."""
+def map_in_order(fn, items, executor=None, progress=None) -> list:
+    """[fn(item) for item in items], through ``executor`` when given, reporting each result."""
+    results = []
     if executor is None:
-        results = []
-        for spec in specs:
-            results.append(rollout(spec))
+        for item in items:
+            results.append(fn(item))
             if progress is not None:
                 progress(1)
         return results
-    futures = [executor.submit(rollout, spec) for spec in specs]
-    results = []
+    futures = [executor.submit(fn, item) for item in items]
     for future in futures:
         results.append(future.result())
         if progress is not None:
             progress(1)
     return results
+
+
+def map_rollouts(specs, executor=None, progress=None) -> list[dict]:
+    """Results of ``rollout`` for each spec, in the specs' order."""
+    return map_in_order(rollout, specs, executor, progress)

@@ -91,23 +91,10 @@ def condition_errors(condition: Condition) -> list[dict]:
 def run(study: str, out: Path = Path("results"), seed: int = 0, workers: int = 2, executor=None, progress=None) -> list[dict]:
     from contextlib import nullcontext
 
-    from studies.executors import local_executor
+    from studies.executors import local_executor, map_in_order
 
-    todo = conditions(study, seed)
     with local_executor(workers) if executor is None else nullcontext(executor) as pool:
-        if pool is None:
-            chunks = []
-            for c in todo:
-                chunks.append(condition_errors(c))
-                if progress:
-                    progress(1)
-        else:
-            futures = [pool.submit(condition_errors, c) for c in todo]
-            chunks = []
-            for f in futures:
-                chunks.append(f.result())
-                if progress:
-                    progress(1)
+        chunks = map_in_order(condition_errors, conditions(study, seed), pool, progress)
     rows = [row for chunk in chunks for row in chunk]
     write_outputs(study, rows, Path(out) / f"study-{study}")
     return rows
