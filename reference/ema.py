@@ -10,6 +10,9 @@ from __future__ import annotations
 
 import math
 
+ORIGINAL_ALPHA = 0.99
+ORIGINAL_CLAMP_S = (0.0, 10.0)  # the original code's filter settings
+
 
 class Ema:
     """Stateful filter: ``update(tau_s)`` returns the filtered tau [s].

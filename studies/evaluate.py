@@ -11,11 +11,10 @@ from __future__ import annotations
 import csv
 import json
 import math
-from contextlib import nullcontext
 from dataclasses import replace
 from pathlib import Path
 
-from studies.executors import local_executor, map_rollouts
+from studies.executors import executor_or_local, map_rollouts
 from studies.rollout import RolloutSpec
 
 Z_95 = 1.959963984540054
@@ -56,7 +55,7 @@ def run(spec: RolloutSpec, flights: int = 100, seed: int = 0, out: Path = Path("
     if flights < 1:
         raise ValueError(f"--flights must be >= 1, got {flights}")
     specs = [replace(spec, seed=seed + k) for k in range(flights)]
-    with local_executor(workers) if executor is None else nullcontext(executor) as pool:
+    with executor_or_local(executor, workers) as pool:
         results = map_rollouts(specs, pool, progress)
     summary = {"policy": {"tau_cr_s": spec.tau_cr_s, "my_n_mm": spec.my_n_mm}, "flights": flights,
                "conditions": {k: v for k, v in vars(spec).items() if k not in ("tau_cr_s", "my_n_mm", "seed")},

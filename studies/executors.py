@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import multiprocessing
 from concurrent.futures import ProcessPoolExecutor
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 
 from studies.rollout import rollout
 
@@ -31,6 +31,11 @@ def local_executor(workers: int):
         return
     with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         yield pool
+
+
+def executor_or_local(executor, workers: int):
+    """A context giving ``executor`` if one was passed, else a local pool (or None for 1 worker)."""
+    return nullcontext(executor) if executor is not None else local_executor(workers)
 
 
 def map_in_order(fn, items, executor=None, progress=None) -> list:

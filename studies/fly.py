@@ -30,6 +30,7 @@ import numpy as np
 from hil import Device, device_for_url
 from hil.emulator import Emulator
 from reference import ESTIMATORS, Camera, Ema, estimate
+from reference.ema import ORIGINAL_ALPHA, ORIGINAL_CLAMP_S
 from sim import params as P
 from sim.flight import FlightConfig, fly
 from sim.model import CeilingPattern
@@ -38,7 +39,7 @@ RUN_FORMAT_VERSION = 1
 TRIGGERS = ("device", "reference", "truth")
 TAU_WINDOW_S = 1.0
 TAU_BAND_S = 0.05
-EMA_ALPHA, TAU_CLAMP_S = 0.99, (0.0, 10.0)  # the original's filter (SPEC §2)
+EMA_ALPHA, TAU_CLAMP_S = ORIGINAL_ALPHA, ORIGINAL_CLAMP_S  # the original's filter (SPEC §2)
 DEFAULT_TAU_CR_S, DEFAULT_MY_N_MM = P.DEFAULT_TAU_CR_S, P.DEFAULT_MY_N_MM
 
 CSV_COLUMNS = [

@@ -16,14 +16,13 @@ from __future__ import annotations
 
 import csv
 import json
-from contextlib import nullcontext
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from studies import ephe
-from studies.executors import local_executor, map_rollouts
+from studies.executors import executor_or_local, map_rollouts
 from studies.rollout import RolloutSpec
 
 ROLLOUT_COLUMNS = ["episode", "rollout", "theta0", "theta1", "tau_cr_s", "my_n_mm", "seed", "reward", "verdict",
@@ -52,7 +51,7 @@ def run(config: LearnConfig = LearnConfig(), out: Path = Path("results/learn"), 
     history, rows = [(distribution.mu.copy(), distribution.sigma.copy())], []
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    with local_executor(workers) if executor is None else nullcontext(executor) as pool:
+    with executor_or_local(executor, workers) as pool:
         for episode in range(config.episodes):
             thetas = distribution.sample(config.rollouts, rng)
             seeds = rng.integers(0, 2**31 - 1, size=config.rollouts)

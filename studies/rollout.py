@@ -15,11 +15,12 @@ import math
 from dataclasses import asdict, dataclass
 
 from reference import ESTIMATORS, Camera, Ema, estimate
+from reference.ema import ORIGINAL_ALPHA, ORIGINAL_CLAMP_S
 from sim.flight import FlightConfig, fly
 from studies.reward import reward
 
 TAU_SOURCES = ("truth", *ESTIMATORS)
-EMA_ALPHA, TAU_CLAMP_S = 0.99, (0.0, 10.0)
+EMA_ALPHA, TAU_CLAMP_S = ORIGINAL_ALPHA, ORIGINAL_CLAMP_S  # the original's filter (SPEC §2)
 
 
 @dataclass(frozen=True)

@@ -89,11 +89,9 @@ def condition_errors(condition: Condition) -> list[dict]:
 
 
 def run(study: str, out: Path = Path("results"), seed: int = 0, workers: int = 2, executor=None, progress=None) -> list[dict]:
-    from contextlib import nullcontext
+    from studies.executors import executor_or_local, map_in_order
 
-    from studies.executors import local_executor, map_in_order
-
-    with local_executor(workers) if executor is None else nullcontext(executor) as pool:
+    with executor_or_local(executor, workers) as pool:
         chunks = map_in_order(condition_errors, conditions(study, seed), pool, progress)
     rows = [row for chunk in chunks for row in chunk]
     write_outputs(study, rows, Path(out) / f"study-{study}")
