@@ -43,11 +43,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hil.native_kernel import native_sums
+
 SCHEMES = ("thesis", "centered")
 MAX_SIDE_PX = 324
 PIVOT_MIN = 1e-6
 """A pivot of the float32 elimination below this fraction of the largest diagonal entry
 marks the system singular: float32 keeps 7 digits, so the solve would keep fewer than 1."""
+PIVOT_MIN_F32, ZERO_F32 = np.float32(PIVOT_MIN), np.float32(0.0)
 SCALE_LIMITS = (0.25, 4.0)  # as the reference: a frame-to-frame scale outside is implausible
 Q16 = 1 << 16
 Q8 = 1 << 8
@@ -99,11 +102,16 @@ def shifted(axis: slice, offset: int) -> slice:
 
 
 class Kernel:
-    """The device's estimator for one configuration; frames are (height, width) uint8."""
+    """The device's estimator for one configuration; frames are (height, width) uint8.
 
-    def __init__(self, config: KernelConfig) -> None:
+    ``native``: compute the integer pass in C (hil/native/sums.c) when it is built; the
+    results are the same bit for bit (tests/test_native_kernel.py), only faster.
+    """
+
+    def __init__(self, config: KernelConfig, native: bool = True) -> None:
         self.config = config
         self.rows, self.cols = lattice(config.height, config.stride), lattice(config.width, config.stride)
+        self.native = native_sums(config.width, config.height, self.rows, self.cols) if native else None
         self.n_samples = len(range(self.rows.start, self.rows.stop, self.rows.step)) * \
             len(range(self.cols.start, self.cols.stop, self.cols.step))
         self.x2 = (2 * np.arange(config.width, dtype=np.int32) - (config.width - 1))[self.cols][None, :]
@@ -118,6 +126,7 @@ class Kernel:
         self.exact_in_float64 = max_g2 * max(max_g2, max_d) * self.n_samples < 2**53
         self.terms = np.empty((4, self.n_samples), dtype=np.float64 if self.exact_in_float64 else np.int64)
         self.d = np.array([config.f_px, config.f_px, 0.5], dtype=np.float32) / np.float32(gradient_units)
+        self.d_scalars = list(self.d)
 
     # -- integer steps -------------------------------------------------------------
 
@@ -157,52 +166,74 @@ class Kernel:
     def solve(self, sums: np.ndarray, dt_s: float, intensity_units: float) -> tuple[np.ndarray, bool]:
         """θ from the sums: float32 Gaussian elimination with partial pivoting.
 
-        intensity_units: frame units per grey level of dI (1, or 256 for Q8).
+        intensity_units: frame units per grey level of dI (1, or 256 for Q8).  Every
+        operation is one float32 operation, in this order: M_ij = (S_ij d_i) d_j and
+        b_i = -(S_it d_i) / (255 dt units), then gauss_solve_f32.
         """
-        s = sums.astype(np.float32)
-        d = self.d
-        matrix = s[[0, 1, 2, 1, 3, 4, 2, 4, 5]].reshape(3, 3) * d[:, None] * d[None, :]
-        rhs = -(np.array([s[6], s[7], s[8]], dtype=np.float32) * d) / np.float32(255.0 * dt_s * intensity_units)
-        return gauss_solve_f32(matrix, rhs)
+        s = list(sums.astype(np.float32))  # np.float32 scalars
+        d = self.d_scalars
+        xx, xy, xg, yy, yg, gg = s[:6]
+        rows = ((xx, xy, xg), (xy, yy, yg), (xg, yg, gg))
+        matrix = [[(rows[i][j] * d[i]) * d[j] for j in range(3)] for i in range(3)]
+        scale = np.array([255.0 * dt_s * intensity_units], dtype=np.float32)[0]
+        rhs = [-(s[6 + i] * d[i]) / scale for i in range(3)]
+        return eliminate_f32(matrix, rhs)
 
     # -- passes --------------------------------------------------------------------
 
-    def single_pass(self, prev: np.ndarray, curr: np.ndarray, dt_s: float, curr_gradients=None):
-        if self.config.scheme == "centered":
-            gx, gy = self.sobel(prev.astype(np.int16) + curr.astype(np.int16))
+    def pass_sums(self, source: np.ndarray, source_b: np.ndarray | None, curr: np.ndarray, prev=None, prev_q8=None,
+                  row_ok=None, col_ok=None, gradients=None) -> np.ndarray:
+        """The nine sums of one pass, in C when it is built (hil.native_kernel), else in NumPy.
+
+        Gradients come from ``source`` (+ ``source_b``, the centred scheme), both uint8;
+        dI = curr - prev, or (curr << 8) - prev_q8 in the refine passes.  row_ok/col_ok:
+        uint8 per lattice row/column, 0 where the sample's 3x3 neighbourhood left the
+        warped frame.  ``gradients``: the NumPy path's cached Sobel of ``source``.
+        """
+        if self.native is not None:
+            return self.native(source, source_b, curr, prev, prev_q8, row_ok, col_ok)
+        if gradients is None:
+            gradients = self.sobel(source if source_b is None else source.astype(np.int16) + source_b)
+        at = (self.rows, self.cols)
+        if prev_q8 is None:
+            d_intensity = curr[at].astype(np.int16) - prev[at].astype(np.int16)
         else:
-            gx, gy = curr_gradients if curr_gradients is not None else self.sobel(curr)
-        d_intensity = curr[self.rows, self.cols].astype(np.int16) - prev[self.rows, self.cols].astype(np.int16)
-        sums = self.sums(gx, gy, d_intensity)
-        theta, valid = self.solve(sums, dt_s, 1.0)
-        return theta, valid, sums
+            d_intensity = (curr[at].astype(np.int32) << 8) - prev_q8[at].astype(np.int32)
+        mask = None if row_ok is None else (row_ok[:, None] & col_ok[None, :]).astype(bool)
+        return self.sums(*gradients, d_intensity, mask)
 
     def estimate(self, prev: np.ndarray, curr: np.ndarray, dt_s: float) -> KernelResult:
         """One estimate from two uint8 frames of the configured shape."""
-        curr_gradients = self.sobel(curr) if self.config.scheme == "thesis" else None
-        theta, valid, first_sums = self.single_pass(prev, curr, dt_s, curr_gradients)
+        centered = self.config.scheme == "centered"
+        # The thesis scheme's gradients are curr's in every pass; the NumPy path keeps them.
+        gradients = self.sobel(curr) if not centered and self.native is None else None
+        first_sums = self.pass_sums(prev if centered else curr, curr if centered else None, curr, prev=prev,
+                                    gradients=gradients)
+        theta, valid = self.solve(first_sums, dt_s, 1.0)
         for _ in range(self.config.refine):
             if not valid:
                 break
-            theta, valid = self.refine_pass(prev, curr, dt_s, theta, curr_gradients)
+            theta, valid = self.refine_pass(prev, curr, dt_s, theta, gradients)
         return KernelResult(theta.astype(np.float32), bool(valid), first_sums)
 
-    def refine_pass(self, prev, curr, dt_s, theta, curr_gradients):
+    def refine_pass(self, prev, curr, dt_s, theta, gradients):
         """Warp prev by the motion θ implies, estimate the residual, compose (reference.refine)."""
         centered = self.config.scheme == "centered"
         scale, shift_x, shift_y = motion_from_theta(theta, dt_s, self.config.f_px, centered)
         if not (SCALE_LIMITS[0] < scale < SCALE_LIMITS[1]):
             return np.full(3, np.nan, dtype=np.float32), False
         warped_q8, rows_inside, cols_inside = warp_q8(prev, scale, shift_x, shift_y)
-        mask = (rows_inside[shifted(self.rows, -1)] & rows_inside[self.rows] & rows_inside[shifted(self.rows, 1)])[:, None] \
-            & (cols_inside[shifted(self.cols, -1)] & cols_inside[self.cols] & cols_inside[shifted(self.cols, 1)])[None, :]
+        row_ok = (rows_inside[shifted(self.rows, -1)] & rows_inside[self.rows] & rows_inside[shifted(self.rows, 1)])
+        col_ok = (cols_inside[shifted(self.cols, -1)] & cols_inside[self.cols] & cols_inside[shifted(self.cols, 1)])
+        row_ok, col_ok = row_ok.astype(np.uint8), col_ok.astype(np.uint8)
         if centered:
-            warped_grey = ((warped_q8.astype(np.int32) + Q8 // 2) >> 8).astype(np.int16)
-            gx, gy = self.sobel(warped_grey + curr.astype(np.int16))
+            # Gradients from the warped frame rounded back to grey levels (0..255), plus curr.
+            warped_grey = ((warped_q8.astype(np.int32) + Q8 // 2) >> 8).astype(np.uint8)
+            sums = self.pass_sums(warped_grey, curr, curr, prev_q8=warped_q8, row_ok=row_ok, col_ok=col_ok)
         else:
-            gx, gy = curr_gradients
-        d_q8 = (curr[self.rows, self.cols].astype(np.int32) << 8) - warped_q8[self.rows, self.cols].astype(np.int32)
-        residual, valid = self.solve(self.sums(gx, gy, d_q8, mask), dt_s, float(Q8))
+            sums = self.pass_sums(curr, None, curr, prev_q8=warped_q8, row_ok=row_ok, col_ok=col_ok,
+                                  gradients=gradients)
+        residual, valid = self.solve(sums, dt_s, float(Q8))
         if not valid:
             return residual, False
         r_scale, r_x, r_y = motion_from_theta(residual, dt_s, self.config.f_px, centered)
@@ -210,28 +241,40 @@ class Kernel:
         return theta_from_motion(*composed, dt_s, self.config.f_px, centered), True
 
 
-def gauss_solve_f32(matrix: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, bool]:
-    """Solve a 3x3 float32 system by elimination with partial pivoting."""
-    a = matrix.astype(np.float32).copy()
-    b = rhs.astype(np.float32).copy()
-    largest = np.float32(np.max(np.abs(np.diag(a))))
-    if not (largest > 0 and np.isfinite(largest)):
+def gauss_solve_f32(matrix, rhs) -> tuple[np.ndarray, bool]:
+    """Solve a 3x3 float32 system by elimination with partial pivoting.
+
+    One float32 operation at a time, as firmware without an FPU would run it in software:
+    for each column k, the row with the largest |a_ik| (the first on ties) becomes the
+    pivot; rows below lose (a_ik / a_kk) times it; back substitution then takes
+    x_i = (b_i - (a_i,i+1 x_i+1 + a_i,i+2 x_i+2)) / a_ii, the products added left to right.
+    """
+    return eliminate_f32([list(row) for row in np.asarray(matrix, dtype=np.float32)],
+                         list(np.asarray(rhs, dtype=np.float32)))
+
+
+def eliminate_f32(a: list, b: list) -> tuple[np.ndarray, bool]:
+    """gauss_solve_f32 on lists of np.float32 scalars (rows of a are modified)."""
+    largest = max(abs(a[0][0]), abs(a[1][1]), abs(a[2][2]))
+    if not (largest > 0 and all(math.isfinite(v) for row in a for v in row)):
         return np.full(3, np.nan, dtype=np.float32), False
+    threshold = PIVOT_MIN_F32 * largest
     for k in range(3):
-        p = k + int(np.argmax(np.abs(a[k:, k])))
-        if not abs(a[p, k]) > np.float32(PIVOT_MIN) * largest:
+        p = max(range(k, 3), key=lambda i: (abs(a[i][k]), -i))
+        if not abs(a[p][k]) > threshold:
             return np.full(3, np.nan, dtype=np.float32), False
-        if p != k:
-            a[[k, p]] = a[[p, k]]
-            b[[k, p]] = b[[p, k]]
+        a[k], a[p], b[k], b[p] = a[p], a[k], b[p], b[k]
         for i in range(k + 1, 3):
-            factor = a[i, k] / a[k, k]
-            a[i, k:] -= factor * a[k, k:]
-            b[i] -= factor * b[k]
-    x = np.zeros(3, dtype=np.float32)
+            factor = a[i][k] / a[k][k]
+            a[i] = a[i][:k] + [a[i][j] - factor * a[k][j] for j in range(k, 3)]
+            b[i] = b[i] - factor * b[k]
+    x = [ZERO_F32] * 3
     for i in (2, 1, 0):
-        x[i] = (b[i] - np.dot(a[i, i + 1:], x[i + 1:])) / a[i, i]
-    return x + np.float32(0.0), True
+        dot = ZERO_F32
+        for j in range(i + 1, 3):
+            dot = dot + a[i][j] * x[j]
+        x[i] = (b[i] - dot) / a[i][i]
+    return np.array(x, dtype=np.float32) + ZERO_F32, True
 
 
 def motion_from_theta(theta, dt_s: float, f_px: float, centered: bool):

@@ -1,0 +1,83 @@
+"""The C integer pass (hil/native/sums.c), loaded with ctypes when it was built.
+
+``load()`` returns a callable with hil.kernel's ``sums`` contract, or None when the
+library is absent (no C compiler at install time) or ``TAUHIL_KERNEL=numpy`` asks for
+the NumPy arithmetic.  ctypes releases the GIL during the call, so a host thread can
+render or estimate while the emulator's thread computes.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import importlib.util
+import os
+from functools import lru_cache
+
+import numpy as np
+
+ABI = 1
+_int = ctypes.c_int
+_ptr = ctypes.c_void_p
+
+
+@lru_cache(maxsize=1)
+def library() -> ctypes.CDLL | None:
+    if os.environ.get("TAUHIL_KERNEL", "").lower() == "numpy":
+        return None
+    spec = importlib.util.find_spec("hil._sums")
+    if spec is None or not spec.origin:
+        return None
+    lib = ctypes.CDLL(spec.origin)
+    lib.tauhil_kernel_abi.restype = _int
+    if lib.tauhil_kernel_abi() != ABI:
+        return None
+    lib.tauhil_kernel_sums.restype = _int
+    lib.tauhil_kernel_sums.argtypes = [_int, _int, _ptr, _ptr, _ptr, _ptr, _ptr,
+                                       _int, _int, _int, _int, _int, _ptr, _ptr, _ptr]
+    return lib
+
+
+def address(array: np.ndarray | None) -> int | None:
+    # ndarray.ctypes.data, not __array_interface__: with NumPy 2.4 here the latter keeps
+    # ~20 bytes per call alive (found by tests/test_emulator.py's 10,000-frame memory test).
+    return None if array is None else array.ctypes.data
+
+
+class NativeSums:
+    """The nine int64 sums for one frame shape and lattice, computed in C.
+
+    Arrays must be C-contiguous, full frames of shape (height, width): ``a`` (and ``b``
+    for the centred scheme) uint8 gradient sources, ``curr`` uint8, and either ``prev``
+    uint8 or ``prev_q8`` uint16.  ``row_ok``/``col_ok``: uint8 per lattice row/column.
+    """
+
+    def __init__(self, lib: ctypes.CDLL, width: int, height: int, rows: slice, cols: slice) -> None:
+        self.function = lib.tauhil_kernel_sums
+        self.shape = (width, height)
+        self.frame_shape = (height, width)
+        self.lattice = (rows.start, len(range(rows.start, rows.stop, rows.step)),
+                        cols.start, len(range(cols.start, cols.stop, cols.step)), rows.step)
+        self.out = np.zeros(9, dtype=np.int64)
+        self.out_address = address(self.out)
+
+    def __call__(self, a, b, curr, prev=None, prev_q8=None, row_ok=None, col_ok=None) -> np.ndarray:
+        # The C code trusts its pointers: check every frame's shape, type and layout here.
+        for array, dtype in ((a, np.uint8), (b, np.uint8), (curr, np.uint8), (prev, np.uint8), (prev_q8, np.uint16)):
+            if array is not None and (array.shape != self.frame_shape or array.dtype != dtype
+                                      or not array.flags.c_contiguous):
+                raise ValueError(f"native kernel: expected a C-contiguous {self.frame_shape} {np.dtype(dtype)} frame")
+        if (prev is None) == (prev_q8 is None):
+            raise ValueError("native kernel: give exactly one of prev and prev_q8")
+        for mask, count in ((row_ok, self.lattice[1]), (col_ok, self.lattice[3])):
+            if mask is not None and (mask.shape != (count,) or mask.dtype != np.uint8 or not mask.flags.c_contiguous):
+                raise ValueError(f"native kernel: a mask must be {count} uint8")
+        status = self.function(*self.shape, address(a), address(b), address(curr), address(prev), address(prev_q8),
+                      *self.lattice, address(row_ok), address(col_ok), self.out_address)
+        if status:
+            raise ValueError(f"native kernel: frame {self.shape[0]}x{self.shape[1]} is larger than it supports")
+        return self.out.copy()
+
+
+def native_sums(width: int, height: int, rows: slice, cols: slice) -> NativeSums | None:
+    lib = library()
+    return None if lib is None else NativeSums(lib, width, height, rows, cols)
