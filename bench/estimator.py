@@ -17,6 +17,8 @@ import os
 import statistics
 import time
 
+import tauhil  # noqa: F401  (first: one BLAS thread per process, see tauhil/__init__.py)
+
 import numpy as np
 
 from reference import ESTIMATORS, Scene, approach, estimate, flight

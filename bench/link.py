@@ -20,6 +20,8 @@ import subprocess
 import sys
 import time
 
+import tauhil  # noqa: F401  (first: one BLAS thread per process, see tauhil/__init__.py)
+
 from hil import device_for_url
 from reference import Camera, Scene, approach, flight
 

@@ -25,10 +25,12 @@ import time
 # This script is bench/sim.py: drop its own folder from the path, or it would shadow the sim package.
 sys.path = [p for p in sys.path if os.path.abspath(p or ".") != os.path.dirname(os.path.abspath(__file__))]
 
+import tauhil  # noqa: E402,F401  (first: one BLAS thread per process, see tauhil/__init__.py)
+from sim import params as P  # noqa: E402  (first: it selects MuJoCo's offscreen GL before mujoco loads)
+
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from sim import params as P  # noqa: E402
 from sim.camera import CameraModel  # noqa: E402
 from sim.control import CONTROL_SUBSTEPS, Motors, rotor_thrusts, velocity_control  # noqa: E402
 from sim.model import build  # noqa: E402

@@ -330,14 +330,30 @@ def parse_listen(listen: str, allow_remote: bool = False) -> tuple[str, str, int
     return "tcp", parts.hostname, parts.port
 
 
+def stop_at_end_of(stream, emulator: Emulator) -> None:
+    """Stop ``emulator`` once ``stream`` reaches end of file (in a daemon thread)."""
+    def watch() -> None:
+        try:
+            while stream.read(4096):
+                pass
+        except (OSError, ValueError):
+            pass
+        emulator.stop()
+
+    threading.Thread(target=watch, daemon=True, name="stdin-watch").start()
+
+
 def run(listen: str = "tcp://127.0.0.1:5000", timing: str = "none", faults: Faults = Faults(),
-        allow_remote: bool = False, announce=print) -> dict:
-    """Serve one emulated AI-deck until SIGINT or SIGTERM; returns its counters."""
+        allow_remote: bool = False, announce=print, stop_stream=None) -> dict:
+    """Serve one emulated AI-deck until SIGINT or SIGTERM, or until ``stop_stream`` (a
+    binary file, standard input say) reaches end of file; returns its counters."""
     import signal
 
     kind, host, port = parse_listen(listen, allow_remote)
     emulator = Emulator(timing, faults)
     previous = {sig: signal.signal(sig, lambda *_: emulator.stop()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    if stop_stream is not None:
+        stop_at_end_of(stop_stream, emulator)
     try:
         if kind == "tcp":
             server = emulator.bind_tcp(host, port)

@@ -81,5 +81,7 @@ class Motors:
         if dt_s not in self.gains:  # exact discretisation of the lag, per direction
             self.gains[dt_s] = (1.0 - math.exp(-dt_s / P.MOTOR_TAU_UP_S), 1.0 - math.exp(-dt_s / P.MOTOR_TAU_DOWN_S))
         up, down = self.gains[dt_s]
-        self.thrust_n = self.thrust_n + (command_n - self.thrust_n) * np.where(command_n > self.thrust_n, up, down)
+        # Four scalars: plain floats are ~5x faster than NumPy's per-call overhead, same arithmetic.
+        self.thrust_n = np.array([t + (c - t) * (up if c > t else down)
+                                  for c, t in zip(np.asarray(command_n, dtype=float).tolist(), self.thrust_n.tolist())])
         return self.thrust_n

@@ -112,10 +112,13 @@ def truth_tau(frame: np.ndarray, t_s: float, truth: CameraTruth) -> float:
 
 def fly(config: FlightConfig, tau_source: TauSource = truth_tau,
         on_frame: Callable[[FrameRecord], None] | None = None,
-        should_stop: Callable[[], bool] | None = None, view: bool = False, render: bool = True) -> FlightResult:
+        should_stop: Callable[[], bool] | None = None, view: bool = False, render: bool = True,
+        on_ready: Callable[[], None] | None = None) -> FlightResult:
     """Fly once; ``on_frame`` sees every frame as it is taken; ``view`` opens MuJoCo's
     passive viewer (it needs a display) and shows each frame's state.  With
-    ``render=False`` no image is made (tau_source gets None): for a ground-truth trigger."""
+    ``render=False`` no image is made (tau_source gets None): for a ground-truth trigger.
+    ``on_ready`` is called once the model and renderer exist, before the first step
+    (a device that started meanwhile can be connected then)."""
     model = build(config.pattern, config.ceiling_m, config.camera)
     data = mujoco.MjData(model)
     start_z = config.ceiling_m - config.start_depth_m - P.CAMERA_Z_M
@@ -139,6 +142,8 @@ def fly(config: FlightConfig, tau_source: TauSource = truth_tau,
 
         viewer = mujoco_viewer.launch_passive(model, data)
     with (CameraModel(model, config.camera, config.noise_sigma, rng) if render else nullcontext()) as camera:
+        if on_ready is not None:
+            on_ready()
         step = 0
         while data.time < MAX_TIME_S:
             if not triggered and step % steps_per_frame == 0:

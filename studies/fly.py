@@ -18,9 +18,9 @@ import csv
 import json
 import math
 import platform
-import threading
+import subprocess
+import sys
 import time
-from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from importlib import metadata
 from pathlib import Path
@@ -28,7 +28,6 @@ from pathlib import Path
 import numpy as np
 
 from hil import Device, device_for_url
-from hil.emulator import Emulator
 from reference import ESTIMATORS, Camera, Ema, estimate
 from reference.ema import ORIGINAL_ALPHA, ORIGINAL_CLAMP_S
 from sim import params as P
@@ -86,18 +85,39 @@ class FlyOptions:
                             seed=self.seed)
 
 
-@contextmanager
-def built_in_emulator():
-    """The emulator on an ephemeral loopback port, in a thread: yields its tcp:// URL."""
-    emulator = Emulator()
-    server = emulator.bind_tcp("127.0.0.1", 0)
-    thread = threading.Thread(target=emulator.serve_tcp, args=(server,), daemon=True)
-    thread.start()
-    try:
-        yield f"tcp://127.0.0.1:{server.getsockname()[1]}"
-    finally:
-        emulator.stop()
-        thread.join(timeout=5)
+class BuiltInEmulator:
+    """``tauhil emulate`` in a child process on an ephemeral loopback port.
+
+    The device is its own process, as a real deck is its own machine, so the host's
+    estimate of a frame runs beside the device's (see tauhil/__init__.py).  It starts at
+    once and ``url()`` waits for it, so its start-up overlaps the model's.  It stops when
+    this process closes the pipe to its standard input, or dies in any way.
+    """
+
+    def __init__(self) -> None:
+        self.process = subprocess.Popen(
+            [sys.executable, "-m", "tauhil", "emulate", "--listen", "tcp://127.0.0.1:0", "--stop-with-stdin"],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            start_new_session=True)  # a terminal's Ctrl-C is for the flight, which then stops the emulator
+        self.address: str | None = None
+
+    def url(self) -> str:
+        if self.address is None:
+            line = self.process.stdout.readline().strip()
+            if not line.startswith("listening on "):
+                _, err = self.stop()
+                last = (err.strip().splitlines() or ["no output"])[-1]
+                raise RuntimeError(f"the built-in emulator did not start: {last}")
+            self.address = line.removeprefix("listening on ")
+        return self.address
+
+    def stop(self) -> tuple[str, str]:
+        """Close its stdin, wait for it to stop; (stdout, stderr) it wrote meanwhile."""
+        try:
+            return self.process.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            return self.process.communicate()
 
 
 def number(value: float) -> str:
@@ -154,34 +174,45 @@ def run(options: FlyOptions | None = None, progress=None, **overrides) -> dict:
     config = options.flight_config()  # validates the flight's numbers before anything starts
     out = Path(options.out)
     out.mkdir(parents=True, exist_ok=True)
+    emulator = BuiltInEmulator() if options.device is None else None
+    try:
+        return fly_logged(options, config, out, progress, lambda: emulator.url() if emulator else options.device)
+    finally:
+        if emulator is not None:
+            emulator.stop()
+
+
+def connect(url: str, options: FlyOptions) -> Device:
+    """The device at ``url``, told the camera and the estimator's settings."""
     settings = ESTIMATORS[options.estimator]
     camera = Camera()
-    # The device is always in the loop, whatever drives the trigger, so that every run
-    # compares it with the reference.
-    with (built_in_emulator() if options.device is None else given(options.device)) as url:
-        device = device_for_url(url)
-        try:
-            device.info()
-            device.configure(camera.f_px, camera.width, camera.height, scheme=settings["scheme"],
-                             refine=settings["refine"], ema_alpha=EMA_ALPHA, tau_clamp_max_s=TAU_CLAMP_S[1])
-            return fly_logged(options, config, device, url, out, progress)
-        finally:
-            device.close()
+    device = device_for_url(url)
+    try:
+        device.info()
+        device.configure(camera.f_px, camera.width, camera.height, scheme=settings["scheme"],
+                         refine=settings["refine"], ema_alpha=EMA_ALPHA, tau_clamp_max_s=TAU_CLAMP_S[1])
+    except BaseException:
+        device.close()
+        raise
+    return device
 
 
-@contextmanager
-def given(url: str):
-    yield url
-
-
-def fly_logged(options: FlyOptions, config: FlightConfig, device: Device, url: str, out: Path, progress) -> dict:
+def fly_logged(options: FlyOptions, config: FlightConfig, out: Path, progress, device_url) -> dict:
+    """The flight with the device in the loop, whatever drives the trigger, so that every
+    run compares it with the reference.  The device is connected once the model is
+    built (``device_url()`` may wait for a device that is still starting)."""
     settings = ESTIMATORS[options.estimator]
     dt = 1.0 / options.fps
-    log = FlightLog(out / "frames.csv")
     ref_filter = Ema(EMA_ALPHA, clamp=TAU_CLAMP_S)
-    state = {"prev": None, "prev_truth": None, "frames": [], "lost": 0}
+    state = {"prev": None, "prev_truth": None, "frames": [], "lost": 0, "device": None, "log": None}
+
+    def on_ready() -> None:
+        state["url"] = device_url()
+        state["device"] = connect(state["url"], options)
+        state["log"] = FlightLog(out / "frames.csv")
 
     def tau_source(frame: np.ndarray, t_s: float, truth) -> float:
+        device, log = state["device"], state["log"]
         k = len(state["frames"])
         state.setdefault("first_frame_wall", time.perf_counter())
         state["last_frame_wall"] = time.perf_counter()
@@ -227,23 +258,34 @@ def fly_logged(options: FlyOptions, config: FlightConfig, device: Device, url: s
     interrupted = False
     result = None
     try:
-        result = fly(config, tau_source, view=options.view)
+        result = fly(config, tau_source, view=options.view, on_ready=on_ready)
     except KeyboardInterrupt:
         interrupted = True
     finally:
-        log.close()
-        wall_s = time.perf_counter() - started
-        summary = build_summary(options, config, url, log.rows, result, wall_s, state["lost"], interrupted, device)
-        if len(log.rows) > 1:  # steady state: render, estimate, device, control and physics per frame
-            span = state["last_frame_wall"] - state["first_frame_wall"]
-            summary["run"]["frames_per_s"] = (len(log.rows) - 1) / span if span > 0 else None
-        (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
-        if options.save_frames and state["frames"]:
-            np.save(out / "frames.npy", np.stack(state["frames"]), allow_pickle=False)
-        if log.rows:
-            plot_tau(log.rows, out / "tau.png", options)
+        summary = None
+        if state["device"] is not None:
+            state["device"].close()
+        if state["log"] is not None:  # None: the device never answered, so nothing was flown
+            state["log"].close()
+            summary = write_outputs(options, config, state, result, time.perf_counter() - started, interrupted, out)
     if interrupted:
         raise KeyboardInterrupt
+    return summary
+
+
+def write_outputs(options, config, state, result, wall_s: float, interrupted: bool, out: Path) -> dict:
+    """summary.json, frames.npy (with save_frames) and tau.png; returns the summary."""
+    rows = state["log"].rows
+    summary = build_summary(options, config, state["url"], rows, result, wall_s, state["lost"], interrupted,
+                            state["device"])
+    if len(rows) > 1:  # steady state: render, estimate, device, control and physics per frame
+        span = state["last_frame_wall"] - state["first_frame_wall"]
+        summary["run"]["frames_per_s"] = (len(rows) - 1) / span if span > 0 else None
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
+    if options.save_frames and state["frames"]:
+        np.save(out / "frames.npy", np.stack(state["frames"]), allow_pickle=False)
+    if rows:
+        plot_tau(rows, out / "tau.png", options)
     return summary
 
 

@@ -241,7 +241,8 @@ def cmd_emulate(args: argparse.Namespace) -> int:
 
     faults = emulator.Faults(args.drop, args.corrupt, args.delay_ms, args.disconnect_after, args.seed)
     summary = emulator.run(args.listen, args.timing, faults, args.allow_remote,
-                           announce=lambda text: print(text, flush=True))
+                           announce=lambda text: print(text, flush=True),
+                           stop_stream=sys.stdin.buffer if args.stop_with_stdin else None)
     print("stopped: " + (", ".join(f"{k} {v}" for k, v in sorted(summary.items())) or "no traffic"), flush=True)
     return 0
 
@@ -370,6 +371,9 @@ def build_parser() -> argparse.ArgumentParser:
     emu.add_argument("--disconnect-after", type=non_negative(int), default=0, metavar="N",
                      help="close each connection after N frames (0: never)")
     emu.add_argument("--seed", type=int, default=0, help="seed of the fault injection (default 0)")
+    emu.add_argument("--stop-with-stdin", action="store_true",
+                     help="also stop when standard input closes: a parent that owns the emulator (as tauhil fly "
+                          "does) then stops it by closing the pipe, or by exiting in any way")
     emu.set_defaults(func=cmd_emulate)
 
     golden = commands.add_parser("golden", help="golden vectors: generate them, or check an implementation",

@@ -4,6 +4,8 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports mujoco: it picks its GL backend then
 
+import tauhil  # noqa: E402,F401  (before NumPy: one BLAS thread per process, see tauhil/__init__.py)
+
 from hypothesis import HealthCheck, settings
 
 settings.register_profile("ci", deadline=None, derandomize=True, print_blob=True, max_examples=60,

@@ -119,6 +119,21 @@ def test_memory_stays_bounded_over_ten_thousand_frames():
     assert peaks[1] - peaks[0] < 64 * 1024  # bytes: flat, not growing with the frame count
 
 
+def test_emulate_stops_when_its_owner_closes_stdin():
+    # tauhil fly owns its built-in emulator this way: if fly dies, the OS closes the pipe.
+    proc = subprocess.Popen([sys.executable, "-m", "tauhil", "emulate", "--listen", "tcp://127.0.0.1:0",
+                             "--stop-with-stdin"], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    url = proc.stdout.readline().strip().removeprefix("listening on ")
+    device = device_for_url(url)
+    assert b"tauhil-emulator" in device.info().name
+    device.close()
+    assert proc.poll() is None  # a client leaving does not stop it
+    out, err = proc.communicate(timeout=10)  # closes our end of its stdin, then waits
+    assert proc.returncode == 0, err
+    assert "stopped:" in out and "Traceback" not in err
+
+
 def test_emulate_command_shuts_down_cleanly_on_sigterm_and_sigint():
     for sig in (signal.SIGTERM, signal.SIGINT):
         proc = subprocess.Popen([sys.executable, "-m", "tauhil", "emulate", "--listen", "tcp://127.0.0.1:0"],
