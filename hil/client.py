@@ -227,23 +227,46 @@ class Device:
         overlap: optional callable run once after the frame is sent, while the device
         computes (the host's own work on the frame, say), before waiting for the answer.
         """
+        finish = self.begin(frame, seq, t_s)
+        if overlap is not None:
+            overlap()
+        return finish()
+
+    def begin(self, frame: np.ndarray, seq: int, t_s: float):
+        """``process`` in two halves: send the frame now; the callable returned waits for
+        what becomes of it (with the same retries) and returns the Answer."""
         if self.config is None:
             raise DeviceError("configure() the device before sending frames")
         if frame.shape != (self.config.height, self.config.width) or frame.dtype != np.uint8:
             raise ValueError(f"frame must be uint8 {self.config.height}x{self.config.width}, got "
                              f"{frame.dtype} {frame.shape}")
+        exchange = self.exchange(frame, seq, t_s)
+        next(exchange)  # runs to the first successful send
+
+        def finish() -> Answer:
+            try:
+                next(exchange)
+            except StopIteration as done:
+                return done.value
+            raise RuntimeError("the frame exchange yielded twice")
+
+        return finish
+
+    def exchange(self, frame: np.ndarray, seq: int, t_s: float):
+        """A generator: yields once, after the frame's first successful send; returns the Answer."""
         started = time.monotonic()
         self.last_error = ""
         want_sums = bool(self.config.flags & p.ConfigFlag.REPORT_SUMS)
         answer = Answer(seq, t_s)
         pending = self.frame_messages(frame, seq, t_s)
+        sent = False
         for attempt in range(self.retries + 1):
             answer.retries = attempt
             try:
                 self.send(pending)
-                if overlap is not None:
-                    overlap()
-                    overlap = None
+                if not sent:
+                    sent = True
+                    yield
                 outcome = self.await_answer(seq, want_sums, answer)
             except LinkClosed as error:
                 self.reconnect(str(error))
@@ -262,6 +285,8 @@ class Device:
             else:
                 answer.loss = outcome
                 return answer
+        if not sent:
+            yield  # every send failed: there is nothing to overlap, but keep the protocol
         answer.loss = f"no answer after {self.retries} retries" + (f" (last: {self.last_error})"
                                                                    if self.last_error else "")
         return answer

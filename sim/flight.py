@@ -103,11 +103,85 @@ class FlightResult:
     min_clearance_m: float = math.inf  # closest the body's centre came to the ceiling, while above 0.1 m
 
 
-TauSource = Callable[[np.ndarray, float, CameraTruth], float]
+TauSource = Callable[[np.ndarray, float, CameraTruth], "float | Callable[[], float]"]
+"""``tau_source(frame, t_s, truth)``: the tau [s] that drives the trigger, or a callable
+that returns it.  Given a callable, the flight steps ahead to the next frame while the
+tau is computed elsewhere (a device, say), then calls it; if that tau fires the trigger
+it steps again from the saved state.  The flight is the same either way."""
 
 
 def truth_tau(frame: np.ndarray, t_s: float, truth: CameraTruth) -> float:
     return truth.tau_s
+
+
+class Flight:
+    """The vehicle between frames: physics, control, motors and perching, one step at a time."""
+
+    def __init__(self, config: FlightConfig) -> None:
+        self.config = config
+        self.model = model = build(config.pattern, config.ceiling_m, config.camera)
+        self.data = data = mujoco.MjData(model)
+        start_z = config.ceiling_m - config.start_depth_m - P.CAMERA_Z_M
+        data.qpos[:3] = (0.0, 0.0, start_z)
+        data.qpos[3:7] = (1.0, 0.0, 0.0, 0.0)
+        data.qvel[:3] = config.velocity_m_s
+        mujoco.mj_forward(model, data)
+        self.perching = Perching(model, data, config.ceiling_m)
+        self.motors = Motors(P.hover_thrust_n())
+        self.result = FlightResult(self.perching.outcome)
+        self.body = model.body("cf").id
+        self.flip_command = rotor_thrusts(0.0, flip_moment(config.my_n_mm))
+        self.command = np.zeros(4)
+        self.step_count = 0
+        self.triggered = self.flip_on = self.control_switched = False
+        self.ended = False
+        self.saved_data = mujoco.MjData(model)
+
+    def step(self) -> None:
+        """One physics step with control; sets ``ended`` when the flight is over."""
+        data, config = self.data, self.config
+        if self.step_count % CONTROL_SUBSTEPS == 0 or (self.triggered and not self.control_switched):
+            self.control_switched = self.triggered
+            if not self.triggered:
+                thrust, moment = velocity_control(data.xmat[self.body].reshape(3, 3), data.qvel[:3].copy(),
+                                                  data.qvel[3:6].copy(), config.velocity_m_s)
+                self.command = rotor_thrusts(thrust, moment)
+            elif self.flip_on:
+                self.command = self.flip_command
+            else:
+                self.command = np.zeros(4)
+        data.ctrl[:] = self.motors.step(self.command, P.TIMESTEP_S)
+        mujoco.mj_step(self.model, data)
+        self.step_count += 1
+        clearance = config.ceiling_m - float(data.qpos[2])
+        if clearance > MIN_DEPTH_TRACKED_M:
+            self.result.min_clearance_m = min(self.result.min_clearance_m, clearance)
+        if self.perching.update(float(data.time)):
+            self.flip_on = False  # the moment stops at the first contact
+            self.command = np.zeros(4)
+        first = self.perching.outcome.first_contact_s
+        settled = not math.isnan(first) and data.time - first >= SETTLE_S
+        fell = self.triggered and data.qpos[2] < config.ceiling_m - 3.0  # fell well clear of the ceiling
+        self.ended = settled or fell or data.time >= MAX_TIME_S
+
+    def advance(self, steps: int) -> None:
+        for _ in range(steps):
+            if self.ended:
+                return
+            self.step()
+
+    # -- stepping ahead of a tau that is still being computed ------------------------
+
+    def save(self) -> tuple:
+        mujoco.mj_copyData(self.saved_data, self.model, self.data)
+        return (self.motors.thrust_n, self.command, self.step_count, self.control_switched, self.flip_on,
+                self.ended, self.result.min_clearance_m, self.perching.save())
+
+    def restore(self, saved: tuple) -> None:
+        mujoco.mj_copyData(self.data, self.model, self.saved_data)
+        (self.motors.thrust_n, self.command, self.step_count, self.control_switched, self.flip_on,
+         self.ended, self.result.min_clearance_m, perching) = saved
+        self.perching.restore(perching)
 
 
 def fly(config: FlightConfig, tau_source: TauSource = truth_tau,
@@ -119,23 +193,10 @@ def fly(config: FlightConfig, tau_source: TauSource = truth_tau,
     ``render=False`` no image is made (tau_source gets None): for a ground-truth trigger.
     ``on_ready`` is called once the model and renderer exist, before the first step
     (a device that started meanwhile can be connected then)."""
-    model = build(config.pattern, config.ceiling_m, config.camera)
-    data = mujoco.MjData(model)
-    start_z = config.ceiling_m - config.start_depth_m - P.CAMERA_Z_M
-    data.qpos[:3] = (0.0, 0.0, start_z)
-    data.qpos[3:7] = (1.0, 0.0, 0.0, 0.0)
-    data.qvel[:3] = config.velocity_m_s
-    mujoco.mj_forward(model, data)
-    perching = Perching(model, data, config.ceiling_m)
-    motors = Motors(P.hover_thrust_n())
+    flight = Flight(config)
+    model, data, result = flight.model, flight.data, flight.result
     rng = np.random.default_rng(config.seed)
-    result = FlightResult(perching.outcome)
     steps_per_frame = config.steps_per_frame
-    triggered = flip_on = control_switched = False
-    body = model.body("cf").id
-    velocity = config.velocity_m_s
-    flip_command = rotor_thrusts(0.0, flip_moment(config.my_n_mm))
-    command = np.zeros(4)
     viewer = None
     if view:
         from mujoco import viewer as mujoco_viewer
@@ -144,51 +205,40 @@ def fly(config: FlightConfig, tau_source: TauSource = truth_tau,
     with (CameraModel(model, config.camera, config.noise_sigma, rng) if render else nullcontext()) as camera:
         if on_ready is not None:
             on_ready()
-        step = 0
-        while data.time < MAX_TIME_S:
-            if not triggered and step % steps_per_frame == 0:
-                truth = camera_truth(model, data, config.ceiling_m)
-                frame = camera.frame(data) if render else None
-                tau = tau_source(frame, float(data.time), truth)
-                record = FrameRecord(result.n_frames, float(data.time), truth, float(tau), frame)
-                result.n_frames += 1
-                result.trajectory.append((float(data.time), *map(float, data.qpos[:7])))
-                if on_frame is not None:
-                    on_frame(record)
-                if viewer is not None:
-                    viewer.sync()
-                if tau <= config.tau_cr_s and data.qvel[2] > TRIGGER_MIN_VZ_M_S:
-                    triggered = flip_on = True
-                    result.trigger_s, result.trigger_tau_true_s = float(data.time), truth.tau_s
-                if truth.depth_m <= 0.0 and not triggered:
-                    triggered = True  # flew into the ceiling without a trigger: the outcome says so
-                if should_stop is not None and should_stop():
-                    break
-            if step % CONTROL_SUBSTEPS == 0 or (triggered and not control_switched):
-                control_switched = triggered
-                rotation = data.xmat[body].reshape(3, 3)
-                if not triggered:
-                    thrust, moment = velocity_control(rotation, data.qvel[:3].copy(), data.qvel[3:6].copy(),
-                                                      velocity)
-                    command = rotor_thrusts(thrust, moment)
-                elif flip_on:
-                    command = flip_command
-                else:
-                    command = np.zeros(4)
-            data.ctrl[:] = motors.step(command, P.TIMESTEP_S)
-            mujoco.mj_step(model, data)
-            step += 1
-            clearance = config.ceiling_m - float(data.qpos[2])
-            if clearance > MIN_DEPTH_TRACKED_M:
-                result.min_clearance_m = min(result.min_clearance_m, clearance)
-            if perching.update(float(data.time)):
-                flip_on = False  # the moment stops at the first contact
-                command = np.zeros(4)
-            first = perching.outcome.first_contact_s
-            if not math.isnan(first) and data.time - first >= SETTLE_S:
+        stopped = False
+        while not flight.ended and not flight.triggered:
+            truth = camera_truth(model, data, config.ceiling_m)
+            frame = camera.frame(data) if render else None
+            t_s, climbing = float(data.time), data.qvel[2] > TRIGGER_MIN_VZ_M_S
+            result.trajectory.append((t_s, *map(float, data.qpos[:7])))
+            if viewer is not None:
+                viewer.sync()
+            tau = tau_source(frame, t_s, truth)
+            saved = None
+            if callable(tau):  # step ahead as if the trigger will not fire, while tau is computed
+                saved = flight.save()
+                flight.advance(steps_per_frame)
+                tau = tau()
+            record = FrameRecord(result.n_frames, t_s, truth, float(tau), frame)
+            result.n_frames += 1
+            if on_frame is not None:
+                on_frame(record)
+            fires = tau <= config.tau_cr_s and climbing
+            stopped = should_stop is not None and should_stop()
+            if saved is not None and (fires or truth.depth_m <= 0.0 or stopped):
+                flight.restore(saved)  # the steps ahead assumed the flight goes on untouched
+                saved = None
+            if fires:
+                flight.triggered = flight.flip_on = True
+                result.trigger_s, result.trigger_tau_true_s = t_s, truth.tau_s
+            elif truth.depth_m <= 0.0:
+                flight.triggered = True  # flew into the ceiling without a trigger: the outcome says so
+            if stopped:
                 break
-            if triggered and data.qpos[2] < config.ceiling_m - 3.0:
-                break  # fell well clear of the ceiling
+            if saved is None:
+                flight.advance(steps_per_frame)
+        while flight.triggered and not stopped and not flight.ended:
+            flight.step()
     if viewer is not None:
         viewer.close()
     result.sim_time_s = float(data.time)

@@ -12,6 +12,7 @@ the verdict: four-leg (>= 3 pads, the original's rule), two-leg (2 pads), or fai
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import asdict, dataclass, field
 
@@ -89,6 +90,16 @@ class Perching:
                 self.outcome.pad_times_s.append(t_s)
         self.outcome.pads_attached = sum(self.stuck)
         return first
+
+    def save(self) -> tuple:
+        """What update() changes: restore() puts it back (sim.flight steps ahead with it)."""
+        return list(self.stuck), copy.deepcopy(self.outcome), self.model.eq_data[self.equalities].copy()
+
+    def restore(self, saved: tuple) -> None:
+        stuck, outcome, eq_data = saved
+        self.stuck = list(stuck)
+        vars(self.outcome).update(vars(copy.deepcopy(outcome)))  # in place: the flight's result holds it
+        self.model.eq_data[self.equalities] = eq_data
 
     def stick(self, i: int) -> None:
         eq = self.equalities[i]

@@ -211,7 +211,9 @@ def fly_logged(options: FlyOptions, config: FlightConfig, out: Path, progress, d
         state["device"] = connect(state["url"], options)
         state["log"] = FlightLog(out / "frames.csv")
 
-    def tau_source(frame: np.ndarray, t_s: float, truth) -> float:
+    def tau_source(frame: np.ndarray, t_s: float, truth):
+        """Send the frame, estimate it on the host, and return ``settle``: the flight steps
+        ahead while the device computes, then calls it for the tau (sim.flight.TauSource)."""
         device, log = state["device"], state["log"]
         k = len(state["frames"])
         state.setdefault("first_frame_wall", time.perf_counter())
@@ -228,31 +230,33 @@ def fly_logged(options: FlyOptions, config: FlightConfig, out: Path, progress, d
         row["t_ref_s"] = t_s - 0.5 * dt if midpoint else t_s
         row["tau_true_at_ref_s"] = 0.5 * (truth.tau_s + state["prev_truth"].tau_s) if midpoint else truth.tau_s
 
-        def reference_estimate() -> None:  # runs while the device computes the same frame
-            if state["prev"] is not None and "ref_tau_s" not in row:
-                result = estimate(state["prev"], frame, dt, **settings)
-                row.update(ref_tau_s=result.tau_s, ref_of_x_per_s=result.of_x_per_s,
-                           ref_of_y_per_s=result.of_y_per_s, ref_valid=int(result.valid))
-                row["ref_tau_filtered_s"] = ref_filter.update(result.tau_s)
+        finish = device.begin(frame, k, t_s)  # the device computes while the host estimates
+        if state["prev"] is not None:
+            result = estimate(state["prev"], frame, dt, **settings)
+            row.update(ref_tau_s=result.tau_s, ref_of_x_per_s=result.of_x_per_s,
+                       ref_of_y_per_s=result.of_y_per_s, ref_valid=int(result.valid))
+            row["ref_tau_filtered_s"] = ref_filter.update(result.tau_s)
 
-        answer = device.process(frame, k, t_s, overlap=reference_estimate)
-        row.update(latency_ms=answer.latency_s * 1e3, retries=answer.retries, loss=answer.loss or "")
-        if answer.result is not None:
-            r = answer.result
-            row.update(dev_tau_s=r.tau_s, dev_of_x_per_s=r.of_x_per_s, dev_of_y_per_s=r.of_y_per_s,
-                       dev_valid=int(r.valid), dev_tau_filtered_s=r.tau_filtered_s, dev_compute_us=r.compute_us)
-        else:
-            state["lost"] += 1
-        reference_estimate()  # if the link failed before the overlap ran
-        tau = {"truth": truth.tau_s, "reference": row.get("ref_tau_filtered_s"),
-               "device": row.get("dev_tau_filtered_s")}[options.trigger]
-        tau = math.inf if tau is None or math.isnan(tau) else tau
-        row["tau_trigger_s"] = tau
-        log.add(row)
-        state["prev"], state["prev_truth"] = frame, truth
-        if progress is not None:
-            progress(1)
-        return tau
+        def settle() -> float:  # called by the flight once it has stepped ahead to the next frame
+            answer = finish()
+            row.update(latency_ms=answer.latency_s * 1e3, retries=answer.retries, loss=answer.loss or "")
+            if answer.result is not None:
+                r = answer.result
+                row.update(dev_tau_s=r.tau_s, dev_of_x_per_s=r.of_x_per_s, dev_of_y_per_s=r.of_y_per_s,
+                           dev_valid=int(r.valid), dev_tau_filtered_s=r.tau_filtered_s, dev_compute_us=r.compute_us)
+            else:
+                state["lost"] += 1
+            tau = {"truth": truth.tau_s, "reference": row.get("ref_tau_filtered_s"),
+                   "device": row.get("dev_tau_filtered_s")}[options.trigger]
+            tau = math.inf if tau is None or math.isnan(tau) else tau
+            row["tau_trigger_s"] = tau
+            log.add(row)
+            state["prev"], state["prev_truth"] = frame, truth
+            if progress is not None:
+                progress(1)
+            return tau
+
+        return settle
 
     started = time.perf_counter()
     interrupted = False

@@ -10,7 +10,7 @@ from reference import Scene, SinePattern, estimate
 from sim import params as P
 from sim.camera import CameraModel, camera_truth
 from sim.control import MIX, Motors, flip_moment, rotor_thrusts
-from sim.flight import FlightConfig, fly
+from sim.flight import FlightConfig, fly, truth_tau
 from sim.model import CeilingPattern, build
 
 RENDER_RESIDUAL_RMS_LEVELS = 1.0
@@ -148,3 +148,37 @@ def test_without_a_flip_the_drone_hits_the_ceiling_upright():
     result = fly(FlightConfig(tau_cr_s=0.0, my_n_mm=0.0))
     assert result.outcome.verdict == "failed"
     assert result.outcome.rotor_contact or result.outcome.body_contact
+
+
+def pending(tau_of):
+    """A tau source whose tau arrives later (as a device's): the flight steps ahead meanwhile."""
+    return lambda frame, t, truth: (lambda: tau_of(truth))
+
+
+@pytest.mark.parametrize("tau_cr_s, my_n_mm", [(0.24, 8.0), (0.0, 0.0)])  # a flip and perch; into the ceiling
+def test_stepping_ahead_of_a_pending_tau_changes_nothing(tau_cr_s, my_n_mm):
+    config = FlightConfig(tau_cr_s=tau_cr_s, my_n_mm=my_n_mm, fps=50)
+    frames = {"now": [], "later": []}
+    now = fly(config, lambda frame, t, truth: truth.tau_s, on_frame=lambda r: frames["now"].append(r.frame))
+    later = fly(config, pending(lambda truth: truth.tau_s), on_frame=lambda r: frames["later"].append(r.frame))
+    assert later.trajectory == now.trajectory and len(now.trajectory) > 10
+    assert later.outcome.as_dict() == now.outcome.as_dict()
+    assert (later.sim_time_s, later.trigger_s, later.min_clearance_m) == (now.sim_time_s, now.trigger_s,
+                                                                          now.min_clearance_m)
+    assert all(np.array_equal(a, b) for a, b in zip(frames["now"], frames["later"]))
+    assert (now.outcome.verdict == "four-leg") == (tau_cr_s > 0)
+
+
+def test_a_stop_while_stepping_ahead_leaves_the_flight_at_the_frame():
+    config = FlightConfig(tau_cr_s=0.24, my_n_mm=8.0, fps=50)
+    counts = {"frames": 0}
+
+    def stop_after_five() -> bool:
+        counts["frames"] += 1
+        return counts["frames"] >= 5
+
+    now = fly(config, truth_tau, should_stop=stop_after_five)
+    counts["frames"] = 0
+    later = fly(config, pending(lambda truth: truth.tau_s), should_stop=stop_after_five)
+    assert later.sim_time_s == now.sim_time_s == pytest.approx(4 / 50)
+    assert later.trajectory == now.trajectory
