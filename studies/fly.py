@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hil import Device, device_for_url
+from hil import Device, LinkClosed, device_for_url
 from reference import ESTIMATORS, Camera, Ema, estimate
 from reference.ema import ORIGINAL_ALPHA, ORIGINAL_CLAMP_S
 from sim import params as P
@@ -230,7 +230,16 @@ def fly_logged(options: FlyOptions, config: FlightConfig, out: Path, progress, d
         row["t_ref_s"] = t_s - 0.5 * dt if midpoint else t_s
         row["tau_true_at_ref_s"] = 0.5 * (truth.tau_s + state["prev_truth"].tau_s) if midpoint else truth.tau_s
 
-        finish = device.begin(frame, k, t_s)  # the device computes while the host estimates
+        def link_lost(error: LinkClosed) -> None:  # the frame in flight is logged as lost, then the run ends
+            row.update(loss=f"link lost: {error}", tau_trigger_s=math.inf)
+            state["lost"] += 1
+            log.add(row)
+
+        try:
+            finish = device.begin(frame, k, t_s)  # the device computes while the host estimates
+        except LinkClosed as error:
+            link_lost(error)
+            raise
         if state["prev"] is not None:
             result = estimate(state["prev"], frame, dt, **settings)
             row.update(ref_tau_s=result.tau_s, ref_of_x_per_s=result.of_x_per_s,
@@ -238,7 +247,11 @@ def fly_logged(options: FlyOptions, config: FlightConfig, out: Path, progress, d
             row["ref_tau_filtered_s"] = ref_filter.update(result.tau_s)
 
         def settle() -> float:  # called by the flight once it has stepped ahead to the next frame
-            answer = finish()
+            try:
+                answer = finish()
+            except LinkClosed as error:
+                link_lost(error)
+                raise
             row.update(latency_ms=answer.latency_s * 1e3, retries=answer.retries, loss=answer.loss or "")
             if answer.result is not None:
                 r = answer.result

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
 import signal
 import subprocess
 import sys
@@ -107,10 +108,28 @@ def test_interrupted_run_keeps_a_valid_log(tmp_path):
     assert all(math.isfinite(float(r["tau_true_s"])) for r in rows)
 
 
+def test_a_device_lost_mid_flight_ends_the_run_with_the_frame_logged_as_lost(tmp_path):
+    proc = subprocess.Popen([sys.executable, "-m", "tauhil", "fly", "--quiet", "--out", str(tmp_path), "--start", "d0",
+                             "--speed", "0.6", "--estimator", "refine3"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    csv_path = tmp_path / "frames.csv"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and (not csv_path.exists() or csv_path.read_text().count("\n") < 11):
+        time.sleep(0.05)
+    emulator = int(open(f"/proc/{proc.pid}/task/{proc.pid}/children").read().split()[0])  # the built-in one
+    os.kill(emulator, signal.SIGKILL)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2 and "link lost" in err and len(err.strip().splitlines()) == 1
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    with csv_path.open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == summary["run"]["frames"] >= 10 and summary["run"]["frames_lost"] == 1
+    assert rows[-1]["loss"].startswith("link lost") and all(r["loss"] == "" for r in rows[:-1])
+    assert [e["kind"] for e in summary["run"]["link_events"]][-1] == "gave up"
+
+
 @pytest.mark.skipif(not __import__("shutil").which("Xvfb"), reason="needs Xvfb for a virtual display")
 def test_view_opens_mujocos_viewer_on_a_display(tmp_path):
-    import os
-
     display = ":97"
     xvfb = subprocess.Popen(["Xvfb", display, "-screen", "0", "1024x768x24"], stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
