@@ -207,6 +207,10 @@ def fly(config: FlightConfig, tau_source: TauSource = truth_tau,
             on_ready()
         stopped = False
         while not flight.ended and not flight.triggered:
+            # mj_step leaves positions and velocities as they were before its integration:
+            # bring them to data.time, or frames and truth lag the clock by one step (and the
+            # first frame, taken before any step, would not).  The physics does not change.
+            mujoco.mj_forward(model, data)
             truth = camera_truth(model, data, config.ceiling_m)
             frame = camera.frame(data) if render else None
             t_s, climbing = float(data.time), data.qvel[2] > TRIGGER_MIN_VZ_M_S
