@@ -182,3 +182,22 @@ def test_a_stop_while_stepping_ahead_leaves_the_flight_at_the_frame():
     later = fly(config, pending(lambda truth: truth.tau_s), should_stop=stop_after_five)
     assert later.sim_time_s == now.sim_time_s == pytest.approx(4 / 50)
     assert later.trajectory == now.trajectory
+
+
+def test_the_forward_pass_before_each_frame_does_not_change_the_physics():
+    # sim.flight calls mj_forward before each frame so frames and truth are at data.time;
+    # MuJoCo must then integrate exactly as without it (it keeps its warm start in mj_step).
+    model = build()
+    plain, observed = mujoco.MjData(model), mujoco.MjData(model)
+    for data in (plain, observed):
+        data.qpos[:3] = (0.0, 0.0, 1.0)
+        data.qvel[:3] = (0.3, 0.0, 3.0)
+        data.ctrl[:] = (0.12, 0.08, 0.1, 0.09)  # an uneven thrust: the body turns
+        mujoco.mj_forward(model, data)
+    for step in range(400):
+        if step % 20 == 0:
+            mujoco.mj_forward(model, observed)
+        mujoco.mj_step(model, plain)
+        mujoco.mj_step(model, observed)
+    assert np.array_equal(plain.qpos, observed.qpos) and np.array_equal(plain.qvel, observed.qvel)
+    assert abs(plain.qvel[3:6]).max() > 0.1  # it did turn
