@@ -1,8 +1,8 @@
 """The C integer pass (hil/native/sums.c), loaded with ctypes when it was built.
 
-``load()`` returns a callable with hil.kernel's ``sums`` contract, or None when the
-library is absent (no C compiler at install time) or ``TAUHIL_KERNEL=numpy`` asks for
-the NumPy arithmetic.  ctypes releases the GIL during the call, so a host thread can
+``native_sums(width, height, rows, cols)`` returns a NativeSums for one frame shape and
+lattice (hil.kernel.Kernel.pass_sums calls it), or None when the library is absent (no
+C compiler at install time) or ``TAUHIL_KERNEL=numpy`` asks for the NumPy arithmetic.  ctypes releases the GIL during the call, so a host thread can
 render or estimate while the emulator's thread computes.
 """
 
@@ -71,8 +71,8 @@ class NativeSums:
         for mask, count in ((row_ok, self.lattice[1]), (col_ok, self.lattice[3])):
             if mask is not None and (mask.shape != (count,) or mask.dtype != np.uint8 or not mask.flags.c_contiguous):
                 raise ValueError(f"native kernel: a mask must be {count} uint8")
-        status = self.function(*self.shape, address(a), address(b), address(curr), address(prev), address(prev_q8),
-                      *self.lattice, address(row_ok), address(col_ok), self.out_address)
+        status = self.function(*self.shape, address(a), address(b), address(curr), address(prev),
+                               address(prev_q8), *self.lattice, address(row_ok), address(col_ok), self.out_address)
         if status:
             raise ValueError(f"native kernel: frame {self.shape[0]}x{self.shape[1]} is larger than it supports")
         return self.out.copy()
