@@ -20,6 +20,7 @@ import math
 import platform
 import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import asdict, dataclass, field
 from importlib import metadata
@@ -95,9 +96,10 @@ class BuiltInEmulator:
     """
 
     def __init__(self) -> None:
+        self.errors = tempfile.TemporaryFile()  # a file, not a pipe: a chatty child can never block on it
         self.process = subprocess.Popen(
             [sys.executable, "-m", "tauhil", "emulate", "--listen", "tcp://127.0.0.1:0", "--stop-with-stdin"],
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self.errors, text=True,
             start_new_session=True)  # a terminal's Ctrl-C is for the flight, which then stops the emulator
         self.address: str | None = None
 
@@ -105,19 +107,24 @@ class BuiltInEmulator:
         if self.address is None:
             line = self.process.stdout.readline().strip()
             if not line.startswith("listening on "):
-                _, err = self.stop()
-                last = (err.strip().splitlines() or ["no output"])[-1]
+                last = (self.stop().strip().splitlines() or ["no output"])[-1]
                 raise RuntimeError(f"the built-in emulator did not start: {last}")
             self.address = line.removeprefix("listening on ")
         return self.address
 
-    def stop(self) -> tuple[str, str]:
-        """Close its stdin, wait for it to stop; (stdout, stderr) it wrote meanwhile."""
+    def stop(self) -> str:
+        """Close its stdin and wait for it to stop; returns what it wrote to stderr."""
         try:
-            return self.process.communicate(timeout=10)
+            self.process.communicate(timeout=10)
         except subprocess.TimeoutExpired:
             self.process.kill()
-            return self.process.communicate()
+            self.process.communicate()
+        if self.errors.closed:
+            return ""
+        self.errors.seek(0)
+        text = self.errors.read().decode(errors="replace")
+        self.errors.close()
+        return text
 
 
 def number(value: float) -> str:
