@@ -70,9 +70,18 @@ def write_outputs(out: Path, rows: list[dict]) -> None:
                      f"{r['my_n_mm']:.2f} | {100 * r['four_leg_rate']:.0f} % | {100 * r['ci_low']:.0f}–"
                      f"{100 * r['ci_high']:.0f} % | {100 * r['two_leg_rate']:.0f} % |")
     episodes, flights = rows[0]["episodes"], rows[0]["flights"]
-    (out / "conditions.md").write_text(f"EPHE with {episodes} episodes per condition, evaluated over {flights} "
-                                       f"flights.\n\n" + "\n".join(lines) + "\n")
     sources = list(dict.fromkeys(r["tau_source"] for r in rows))
+    rate = {(r["tau_source"], r["speed_m_s"], r["angle_deg"]): r["four_leg_rate"] for r in rows}
+    pivot = ["| V [m/s] | φ [deg] | " + " | ".join(f"{s} four-leg" for s in sources) + " |",
+             "| ---: | ---: | " + " | ".join("---:" for _ in sources) + " |"]
+    for speed, angle in dict.fromkeys((r["speed_m_s"], r["angle_deg"]) for r in rows):
+        cells = [f"{100 * rate[(s, speed, angle)]:.0f} %" if (s, speed, angle) in rate else "" for s in sources]
+        pivot.append(f"| {speed:g} | {angle:g} | " + " | ".join(cells) + " |")
+    (out / "conditions.md").write_text(
+        f"EPHE with {episodes} episodes per condition, evaluated over {flights} flights.  At V sin φ <= 0.5 m/s "
+        f"the trigger never fires (it needs a climb above 0.5 m/s), so those conditions fail by construction.\n\n"
+        + "\n".join(pivot) + "\n\nEach learned policy, with the 95 % interval of its four-leg rate:\n\n"
+        + "\n".join(lines) + "\n")
     fig, axes = plt.subplots(1, len(sources), figsize=(4.2 * len(sources), 3.4), squeeze=False)
     for ax, source in zip(axes[0], sources):
         speeds = sorted({r["speed_m_s"] for r in rows})

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 import subprocess
@@ -139,3 +140,18 @@ def test_results_report_says_what_is_missing(tmp_path):
     text = path.read_text()
     assert "*Not run yet: `tauhil study pattern` writes it.*" in text
     assert "23.7 % four-leg" in text and "L = 0.25 m" in text
+
+
+def test_study_conditions_tabulates_each_condition_and_tau_source(tmp_path):
+    from studies import conditions
+
+    rows = conditions.run(tau_sources=("truth",), speeds=(1.0, 3.0), angles=(30.0, 90.0), episodes=1, flights=2,
+                          fps=50, out=tmp_path, workers=1)
+    assert [(r["speed_m_s"], r["angle_deg"]) for r in rows] == [(1.0, 30.0), (1.0, 90.0), (3.0, 30.0), (3.0, 90.0)]
+    # At V sin(phi) = 0.5 m/s the trigger (which needs a climb above 0.5 m/s) cannot fire.
+    assert rows[0]["four_leg_rate"] == 0.0
+    table = (tmp_path / "conditions.md").read_text()
+    assert "| 1 | 30 | 0 % |" in table and table.count("| truth |") == 4
+    with (tmp_path / "conditions.csv").open() as handle:
+        assert len(list(csv.DictReader(handle))) == 4
+    assert (tmp_path / "conditions.png").stat().st_size > 5_000
