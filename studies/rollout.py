@@ -16,7 +16,6 @@ from dataclasses import asdict, dataclass
 
 from reference import ESTIMATORS, Camera, Ema, estimate
 from reference.ema import ORIGINAL_ALPHA, ORIGINAL_CLAMP_S
-from sim.flight import FlightConfig, fly
 from studies.reward import reward
 
 TAU_SOURCES = ("truth", *ESTIMATORS)
@@ -77,6 +76,8 @@ def tau_function(spec: RolloutSpec):
 
 def rollout(spec: RolloutSpec) -> dict:
     """Fly the policy once; returns the spec, the outcome and the reward."""
+    from sim.flight import FlightConfig, fly  # here, so that the command line's parser need not load MuJoCo
+
     config = FlightConfig(fps=spec.fps, speed_m_s=spec.speed_m_s, angle_deg=spec.angle_deg, tau_cr_s=spec.tau_cr_s,
                           my_n_mm=spec.my_n_mm, noise_sigma=spec.noise_sigma, seed=spec.seed)
     tau, close = tau_function(spec)
