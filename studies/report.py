@@ -20,8 +20,12 @@ THESIS = {
     "stride": "Thesis §3.4 (Table 3.1, Fig. 3.12): the error changes negligibly with N. Table 3.1's work fractions "
               "are 100, 50, 6.409, 1.602, 0.401 and 0.100 %; its N = 2 entry is a typo for 25 %.",
     "learn": "Thesis §3.5 (Figs 3.13–3.14): with the camera estimator at 3 m/s and 90°, **23.7 % four-leg** and "
-             "**21.8 % two-leg** landings. Habas et al., with motion capture: **nearly 100 %** success over "
-             "0.25–4 m/s and 20–90°.",
+             "**21.8 % two-leg** landings, in its Gazebo simulation; it puts the failures down to an offset in the "
+             "estimated cues that triggered early flips. Habas et al., with motion capture: **nearly 100 %** "
+             "success over 0.25–4 m/s and 20–90°. Here the estimator is in the loop while EPHE learns, so it "
+             "learns tau_cr for that estimator's own bias, and tauhil's frames carry no lag between the image and "
+             "its timestamp (sim/README.md); both are among the likely reasons for the gap. Real hardware, with "
+             "motion blur, lighting and pads that do not always stick, will be harder than either simulation.",
 }
 SECTIONS = [("pattern", "Ceiling pattern", "tauhil study pattern"), ("fps", "Frame rate", "tauhil study fps"),
             ("stride", "Stride", "tauhil study stride")]
