@@ -34,35 +34,47 @@ UNMIX = np.linalg.inv(MIX)
 
 def rotor_thrusts(thrust_n: float, moment_n_m) -> np.ndarray:
     """Per-rotor thrusts [N] for a collective thrust and body moment, clipped to the motors' range."""
-    wanted = UNMIX @ np.array([thrust_n, *moment_n_m])
-    return np.clip(wanted, 0.0, P.MAX_THRUST_N)
+    mx, my, mz = np.asarray(moment_n_m, dtype=float).tolist()
+    return np.array([min(max(a * thrust_n + b * mx + c * my + d * mz, 0.0), P.MAX_THRUST_N)
+                     for a, b, c, d in UNMIX_ROWS])
 
 
-def vee(m: np.ndarray) -> np.ndarray:
-    return np.array([m[2, 1], m[0, 2], m[1, 0]])
-
-
-def cross(a, b) -> np.ndarray:
-    """a × b for 3-vectors (numpy.cross costs more than the arithmetic here)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
-
-
-GAINS = np.array([P.KD_XY, P.KD_XY, P.KD_Z])
-WEIGHT_N = np.array([0.0, 0.0, P.MASS_KG * P.GRAVITY_M_S2])
-YAW_AXIS = np.array([1.0, 0.0, 0.0])
+UNMIX_ROWS = tuple(tuple(row) for row in UNMIX.tolist())
+GAIN_XY, GAIN_Z = P.KD_XY, P.KD_Z
+WEIGHT_N = P.MASS_KG * P.GRAVITY_M_S2
 
 
 def velocity_control(rotation: np.ndarray, velocity: np.ndarray, body_rates: np.ndarray,
                      velocity_wanted: np.ndarray) -> tuple[float, np.ndarray]:
-    """(collective thrust [N], body moment [N m]) that track ``velocity_wanted`` [m/s]."""
-    force = WEIGHT_N + GAINS * (velocity_wanted - velocity)
-    b3 = force / math.sqrt(force @ force)
-    b2 = cross(b3, YAW_AXIS)
-    b2 /= math.sqrt(b2 @ b2)
-    wanted = np.column_stack([cross(b2, b3), b2, b3])
-    e_r = 0.5 * vee(wanted.T @ rotation - rotation.T @ wanted)
-    moment = -P.R_KP * e_r - P.R_KD * body_rates
-    return float(force @ rotation[:, 2]), moment
+    """(collective thrust [N], body moment [N m]) that track ``velocity_wanted`` [m/s].
+
+    Written out in floats: at 500 Hz this runs 5 times a frame, and NumPy's per-call
+    overhead on 3-vectors was most of its cost.  Yaw is held at 0 (b1 in the x-z plane).
+    """
+    r, (vx, vy, vz), rates, (wx, wy, wz) = rotation.tolist(), velocity.tolist(), body_rates.tolist(), \
+        velocity_wanted.tolist()
+    fx = GAIN_XY * (wx - vx)
+    fy = GAIN_XY * (wy - vy)
+    fz = WEIGHT_N + GAIN_Z * (wz - vz)
+    norm = math.sqrt(fx * fx + fy * fy + fz * fz)
+    b3 = (fx / norm, fy / norm, fz / norm)
+    b2 = (0.0, b3[2], -b3[1])  # b3 × x
+    norm = math.sqrt(b2[1] * b2[1] + b2[2] * b2[2])
+    b2 = (0.0, b2[1] / norm, b2[2] / norm)
+    b1 = (b2[1] * b3[2] - b2[2] * b3[1], b2[2] * b3[0], -b2[1] * b3[0])  # b2 × b3
+    wanted = (b1, b2, b3)  # columns of R_d
+
+    def dt_r(i, j):  # (R_dᵀ R)_ij
+        c = wanted[i]
+        return c[0] * r[0][j] + c[1] * r[1][j] + c[2] * r[2][j]
+
+    def rt_d(i, j):  # (Rᵀ R_d)_ij
+        c = wanted[j]
+        return r[0][i] * c[0] + r[1][i] * c[1] + r[2][i] * c[2]
+
+    e_r = (0.5 * (dt_r(2, 1) - rt_d(2, 1)), 0.5 * (dt_r(0, 2) - rt_d(0, 2)), 0.5 * (dt_r(1, 0) - rt_d(1, 0)))
+    moment = np.array([-P.R_KP * e_r[i] - P.R_KD * rates[i] for i in range(3)])
+    return fx * r[0][2] + fy * r[1][2] + fz * r[2][2], moment
 
 
 def flip_moment(my_n_mm: float) -> np.ndarray:

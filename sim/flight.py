@@ -136,15 +136,17 @@ class Flight:
         self.triggered = self.flip_on = self.control_switched = False
         self.ended = False
         self.saved_data = mujoco.MjData(model)
+        self.velocity_wanted = config.velocity_m_s
 
     def step(self) -> None:
         """One physics step with control; sets ``ended`` when the flight is over."""
-        data, config = self.data, self.config
+        data = self.data
         if self.step_count % CONTROL_SUBSTEPS == 0 or (self.triggered and not self.control_switched):
             self.control_switched = self.triggered
             if not self.triggered:
-                thrust, moment = velocity_control(data.xmat[self.body].reshape(3, 3), data.qvel[:3].copy(),
-                                                  data.qvel[3:6].copy(), config.velocity_m_s)
+                qvel = data.qvel
+                thrust, moment = velocity_control(data.xmat[self.body].reshape(3, 3), qvel[:3], qvel[3:6],
+                                                  self.velocity_wanted)
                 self.command = rotor_thrusts(thrust, moment)
             elif self.flip_on:
                 self.command = self.flip_command
@@ -153,16 +155,17 @@ class Flight:
         data.ctrl[:] = self.motors.step(self.command, P.TIMESTEP_S)
         mujoco.mj_step(self.model, data)
         self.step_count += 1
-        clearance = config.ceiling_m - float(data.qpos[2])
-        if clearance > MIN_DEPTH_TRACKED_M:
-            self.result.min_clearance_m = min(self.result.min_clearance_m, clearance)
-        if self.perching.update(float(data.time)):
+        t_s, z_m = data.time, data.qpos[2]
+        clearance = self.config.ceiling_m - z_m
+        if MIN_DEPTH_TRACKED_M < clearance < self.result.min_clearance_m:
+            self.result.min_clearance_m = float(clearance)
+        if data.ncon and self.perching.update(float(t_s)):
             self.flip_on = False  # the moment stops at the first contact
             self.command = np.zeros(4)
         first = self.perching.outcome.first_contact_s
-        settled = not math.isnan(first) and data.time - first >= SETTLE_S
-        fell = self.triggered and data.qpos[2] < config.ceiling_m - 3.0  # fell well clear of the ceiling
-        self.ended = settled or fell or data.time >= MAX_TIME_S
+        settled = first == first and t_s - first >= SETTLE_S  # first is NaN until a contact
+        fell = self.triggered and z_m < self.config.ceiling_m - 3.0  # fell well clear of the ceiling
+        self.ended = settled or fell or t_s >= MAX_TIME_S
 
     def advance(self, steps: int) -> None:
         for _ in range(steps):

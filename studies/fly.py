@@ -22,6 +22,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from importlib import metadata
 from pathlib import Path
@@ -204,60 +205,59 @@ def connect(url: str, options: FlyOptions) -> Device:
     return device
 
 
-def fly_logged(options: FlyOptions, config: FlightConfig, out: Path, progress, device_url) -> dict:
-    """The flight with the device in the loop, whatever drives the trigger, so that every
-    run compares it with the reference.  The device is connected once the model is
-    built (``device_url()`` may wait for a device that is still starting)."""
-    settings = ESTIMATORS[options.estimator]
-    dt = 1.0 / options.fps
-    ref_filter = Ema(EMA_ALPHA, clamp=TAU_CLAMP_S)
-    state = {"prev": None, "prev_truth": None, "frames": [], "lost": 0, "device": None, "log": None}
+class DeviceInTheLoop:
+    """Every frame goes to the device and to the host's reference, and into the log.
 
-    def on_ready() -> None:
-        state["url"] = device_url()
-        state["device"] = connect(state["url"], options)
-        state["log"] = FlightLog(out / "frames.csv")
+    The device is connected once the model is built (``device_url()`` may wait for a
+    device that is still starting).  The reference estimates each frame in a worker
+    thread, beside the flight's stepping ahead and the next frame's render (NumPy and
+    MuJoCo's renderer release the GIL); a frame's row is logged once its estimate is in:
+    at the next frame, or at once when the reference drives the trigger.
+    """
 
-    def tau_source(frame: np.ndarray, t_s: float, truth):
-        """Send the frame, estimate it on the host, and return ``settle``: the flight steps
-        ahead while the device computes, then calls it for the tau (sim.flight.TauSource)."""
-        device, log = state["device"], state["log"]
-        k = len(state["frames"])
-        state.setdefault("first_frame_wall", time.perf_counter())
-        state["last_frame_wall"] = time.perf_counter()
-        state["frames"].append(frame)
-        row = {"index": k, "t_s": t_s, "depth_m": truth.depth_m, "vx_m_s": truth.velocity_m_s[0],
-               "vy_m_s": truth.velocity_m_s[1], "vz_m_s": truth.velocity_m_s[2], "tau_true_s": truth.tau_s,
-               "of_x_true_per_s": truth.of_x_per_s, "of_y_true_per_s": truth.of_y_per_s,
-               "roll_rad": truth.attitude_rpy_rad[0], "pitch_rad": truth.attitude_rpy_rad[1],
-               "yaw_rad": truth.attitude_rpy_rad[2], "p_rad_s": truth.body_rates_rad_s[0],
-               "q_rad_s": truth.body_rates_rad_s[1], "r_rad_s": truth.body_rates_rad_s[2]}
-        # Truth at the instant the estimates refer to (the midpoint for the centred scheme).
-        midpoint = settings["scheme"] == "centered" and state["prev_truth"] is not None
-        row["t_ref_s"] = t_s - 0.5 * dt if midpoint else t_s
-        row["tau_true_at_ref_s"] = 0.5 * (truth.tau_s + state["prev_truth"].tau_s) if midpoint else truth.tau_s
+    def __init__(self, options: FlyOptions, out: Path, device_url, progress=None) -> None:
+        self.options, self.out, self.device_url, self.progress = options, out, device_url, progress
+        self.settings = ESTIMATORS[options.estimator]
+        self.dt = 1.0 / options.fps
+        self.ref_filter = Ema(EMA_ALPHA, clamp=TAU_CLAMP_S)
+        self.reference = ThreadPoolExecutor(1, thread_name_prefix="reference")
+        self.url: str | None = None
+        self.device: Device | None = None
+        self.log: FlightLog | None = None
+        self.prev: tuple[np.ndarray, object] | None = None  # (frame, truth)
+        self.frames: list[np.ndarray] = []
+        self.pending: tuple[dict, object] | None = None  # (row, future of its reference estimate)
+        self.lost = 0
+        self.first_frame_wall = self.last_frame_wall = None
 
-        def link_lost(error: LinkClosed) -> None:  # the frame in flight is logged as lost, then the run ends
-            row.update(loss=f"link lost: {error}", tau_trigger_s=math.inf)
-            state["lost"] += 1
-            log.add(row)
+    def connect(self) -> None:
+        self.url = self.device_url()
+        self.device = connect(self.url, self.options)
+        self.log = FlightLog(self.out / "frames.csv")
 
+    def tau_source(self, frame: np.ndarray, t_s: float, truth):
+        """Send the frame, start its reference estimate, and return ``settle``: the flight
+        steps ahead while the device computes, then calls it for the tau (sim.flight.TauSource)."""
+        k = len(self.frames)
+        self.first_frame_wall = self.first_frame_wall or time.perf_counter()
+        self.last_frame_wall = time.perf_counter()
+        self.frames.append(frame)
+        row = truth_row(k, t_s, truth, self.prev[1] if self.prev else None, self.dt,
+                        self.settings["scheme"] == "centered")
         try:
-            finish = device.begin(frame, k, t_s)  # the device computes while the host estimates
+            finish = self.device.begin(frame, k, t_s)  # the device computes while the host estimates
         except LinkClosed as error:
-            link_lost(error)
+            self.link_lost(row, error)
             raise
-        if state["prev"] is not None:
-            result = estimate(state["prev"], frame, dt, **settings)
-            row.update(ref_tau_s=result.tau_s, ref_of_x_per_s=result.of_x_per_s,
-                       ref_of_y_per_s=result.of_y_per_s, ref_valid=int(result.valid))
-            row["ref_tau_filtered_s"] = ref_filter.update(result.tau_s)
+        future = None if self.prev is None else self.reference.submit(
+            estimate, self.prev[0], frame, self.dt, **self.settings)
+        self.prev = (frame, truth)
 
         def settle() -> float:  # called by the flight once it has stepped ahead to the next frame
             try:
                 answer = finish()
             except LinkClosed as error:
-                link_lost(error)
+                self.link_lost(row, error, future)
                 raise
             row.update(latency_ms=answer.latency_s * 1e3, retries=answer.retries, loss=answer.loss or "")
             if answer.result is not None:
@@ -265,49 +265,98 @@ def fly_logged(options: FlyOptions, config: FlightConfig, out: Path, progress, d
                 row.update(dev_tau_s=r.tau_s, dev_of_x_per_s=r.of_x_per_s, dev_of_y_per_s=r.of_y_per_s,
                            dev_valid=int(r.valid), dev_tau_filtered_s=r.tau_filtered_s, dev_compute_us=r.compute_us)
             else:
-                state["lost"] += 1
+                self.lost += 1
+            self.complete_pending()
+            self.pending = (row, future)
+            if self.options.trigger == "reference":
+                self.complete_pending()
             tau = {"truth": truth.tau_s, "reference": row.get("ref_tau_filtered_s"),
-                   "device": row.get("dev_tau_filtered_s")}[options.trigger]
+                   "device": row.get("dev_tau_filtered_s")}[self.options.trigger]
             tau = math.inf if tau is None or math.isnan(tau) else tau
-            row["tau_trigger_s"] = tau
-            log.add(row)
-            state["prev"], state["prev_truth"] = frame, truth
-            if progress is not None:
-                progress(1)
+            row["tau_trigger_s"] = tau  # the row is a dict: a pending row is logged with it
             return tau
 
         return settle
 
+    def complete_pending(self) -> None:
+        """Log the pending row with its reference estimate (filtered in frame order)."""
+        if self.pending is None:
+            return
+        row, future = self.pending
+        self.pending = None
+        if future is not None:
+            result = future.result()
+            row.update(ref_tau_s=result.tau_s, ref_of_x_per_s=result.of_x_per_s,
+                       ref_of_y_per_s=result.of_y_per_s, ref_valid=int(result.valid),
+                       ref_tau_filtered_s=self.ref_filter.update(result.tau_s))
+        self.log.add(row)
+        if self.progress is not None:
+            self.progress(1)
+
+    def link_lost(self, row: dict, error: LinkClosed, future=None) -> None:
+        """The frame in flight is logged as lost (after the one before it), and the run ends."""
+        self.complete_pending()
+        row.update(loss=f"link lost: {error}", tau_trigger_s=math.inf)
+        self.lost += 1
+        self.pending = (row, future)
+        self.complete_pending()
+
+    def close(self) -> None:
+        if self.log is not None:
+            self.complete_pending()
+            self.log.close()
+        if self.device is not None:
+            self.device.close()
+        self.reference.shutdown(wait=True)
+
+
+def truth_row(k: int, t_s: float, truth, prev_truth, dt: float, centered: bool) -> dict:
+    """A frame's row of frames.csv, as far as the truth goes (docs/RUNS.md)."""
+    row = {"index": k, "t_s": t_s, "depth_m": truth.depth_m, "vx_m_s": truth.velocity_m_s[0],
+           "vy_m_s": truth.velocity_m_s[1], "vz_m_s": truth.velocity_m_s[2], "tau_true_s": truth.tau_s,
+           "of_x_true_per_s": truth.of_x_per_s, "of_y_true_per_s": truth.of_y_per_s,
+           "roll_rad": truth.attitude_rpy_rad[0], "pitch_rad": truth.attitude_rpy_rad[1],
+           "yaw_rad": truth.attitude_rpy_rad[2], "p_rad_s": truth.body_rates_rad_s[0],
+           "q_rad_s": truth.body_rates_rad_s[1], "r_rad_s": truth.body_rates_rad_s[2]}
+    # Truth at the instant the estimates refer to (the midpoint for the centred scheme).
+    midpoint = centered and prev_truth is not None
+    row["t_ref_s"] = t_s - 0.5 * dt if midpoint else t_s
+    row["tau_true_at_ref_s"] = 0.5 * (truth.tau_s + prev_truth.tau_s) if midpoint else truth.tau_s
+    return row
+
+
+def fly_logged(options: FlyOptions, config: FlightConfig, out: Path, progress, device_url) -> dict:
+    """The flight with the device in the loop, whatever drives the trigger, so that every
+    run compares it with the reference; then the run folder's outputs."""
+    loop = DeviceInTheLoop(options, out, device_url, progress)
     started = time.perf_counter()
     interrupted = False
     result = None
     try:
-        result = fly(config, tau_source, view=options.view, on_ready=on_ready)
+        result = fly(config, loop.tau_source, view=options.view, on_ready=loop.connect)
     except KeyboardInterrupt:
         interrupted = True
     finally:
         summary = None
-        if state["device"] is not None:
-            state["device"].close()
-        if state["log"] is not None:  # None: the device never answered, so nothing was flown
-            state["log"].close()
-            summary = write_outputs(options, config, state, result, time.perf_counter() - started, interrupted, out)
+        loop.close()
+        if loop.log is not None:  # None: the device never answered, so nothing was flown
+            summary = write_outputs(options, config, loop, result, time.perf_counter() - started, interrupted, out)
     if interrupted:
         raise KeyboardInterrupt
     return summary
 
 
-def write_outputs(options, config, state, result, wall_s: float, interrupted: bool, out: Path) -> dict:
+def write_outputs(options, config, loop: DeviceInTheLoop, result, wall_s: float, interrupted: bool,
+                  out: Path) -> dict:
     """summary.json, frames.npy (with save_frames) and tau.png; returns the summary."""
-    rows = state["log"].rows
-    summary = build_summary(options, config, state["url"], rows, result, wall_s, state["lost"], interrupted,
-                            state["device"])
+    rows = loop.log.rows
+    summary = build_summary(options, config, loop.url, rows, result, wall_s, loop.lost, interrupted, loop.device)
     if len(rows) > 1:  # steady state: render, estimate, device, control and physics per frame
-        span = state["last_frame_wall"] - state["first_frame_wall"]
+        span = loop.last_frame_wall - loop.first_frame_wall
         summary["run"]["frames_per_s"] = (len(rows) - 1) / span if span > 0 else None
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
-    if options.save_frames and state["frames"]:
-        np.save(out / "frames.npy", np.stack(state["frames"]), allow_pickle=False)
+    if options.save_frames and loop.frames:
+        np.save(out / "frames.npy", np.stack(loop.frames), allow_pickle=False)
     if rows:
         plot_tau(rows, out / "tau.png", options)
     return summary
