@@ -7,6 +7,10 @@ below tau_cr while climbing faster than 0.5 m/s, the controller stops tracking v
 and the rotors make the flip moment My, each within [0, max thrust]; the moment stops
 at the first pad contact, after which the motors are cut.  Frames stop at the trigger:
 after it the camera turns away from the ceiling.
+
+A tau source may answer later (a device computing over a link): the flight then steps
+ahead to the next frame meanwhile, and steps again from the saved state if the answer
+fires the trigger (see TauSource), so the flight is the same as in strict lockstep.
 """
 
 from __future__ import annotations
