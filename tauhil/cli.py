@@ -274,8 +274,10 @@ def build_parser() -> argparse.ArgumentParser:
     fly = commands.add_parser(
         "fly", help="the main job: one closed-loop flight at the ceiling, device in the loop",
         description="Fly a simulated Crazyflie (MuJoCo) at a textured ceiling.  Each rendered frame goes over the "
-                    "real CPX protocol to the device (default: the built-in emulator on a loopback port) and is "
-                    "estimated by the reference on the host too; the chosen tau triggers the flip.  Writes "
+                    "real CPX protocol to the device (default: the built-in emulator, its own process on a loopback "
+                    "port) and is estimated by the reference on the host too; the chosen tau triggers the flip.  "
+                    "The simulation steps ahead while the device computes, so the flight is the same as in "
+                    "strict lockstep.  Writes "
                     "frames.csv, summary.json and tau.png to --out.  Defaults are the thesis's conditions.")
     fly.add_argument("--device", metavar="URL", help="device URL (emulator://, tcp://HOST:PORT, serial://PATH, "
                                                      "spy://URL); default: the built-in emulator over TCP")
