@@ -1,10 +1,22 @@
 """tauhil's simulation: MuJoCo model, camera, control, flight and landing.
 
-MuJoCo picks its GL backend when it is first imported, so this package sets
-``MUJOCO_GL=egl`` (CPU rendering through Mesa; ``osmesa`` works too) unless the
-environment already chose one.
+MuJoCo picks its GL backend when it is first imported, so this package chooses one
+first, unless the environment already set ``MUJOCO_GL``: EGL (CPU rendering through
+Mesa's llvmpipe) when libEGL is installed, else OSMesa when libOSMesa is, else EGL,
+whose failure sim.camera then explains with the packages to install.
 """
 
+import ctypes.util
 import os
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+
+def choose_gl_backend(environ=os.environ, find_library=ctypes.util.find_library) -> str:
+    """The MUJOCO_GL to use: the environment's, or egl, falling back to osmesa."""
+    if environ.get("MUJOCO_GL"):
+        return environ["MUJOCO_GL"]
+    if find_library("EGL") is None and find_library("OSMesa") is not None:
+        return "osmesa"
+    return "egl"
+
+
+os.environ["MUJOCO_GL"] = choose_gl_backend()

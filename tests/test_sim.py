@@ -201,3 +201,38 @@ def test_the_forward_pass_before_each_frame_does_not_change_the_physics():
         mujoco.mj_step(model, observed)
     assert np.array_equal(plain.qpos, observed.qpos) and np.array_equal(plain.qvel, observed.qvel)
     assert abs(plain.qvel[3:6]).max() > 0.1  # it did turn
+
+
+@pytest.mark.parametrize("environ, libraries, backend", [
+    ({}, {"EGL", "OSMesa"}, "egl"),
+    ({}, {"OSMesa"}, "osmesa"),  # no EGL: fall back
+    ({}, set(), "egl"),  # neither: EGL, whose failure names the packages
+    ({"MUJOCO_GL": "glfw"}, {"EGL"}, "glfw"),  # the user's choice wins
+])
+def test_gl_backend_is_egl_falling_back_to_osmesa(environ, libraries, backend):
+    from sim import choose_gl_backend
+
+    assert choose_gl_backend(environ, lambda name: f"lib{name}.so" if name in libraries else None) == backend
+
+
+def test_osmesa_renders_the_same_ceiling():
+    # The fallback must really render: a child process with MUJOCO_GL=osmesa.
+    code = ("import sys, numpy, mujoco\nfrom sim.model import build\nfrom sim.camera import CameraModel\n"
+            "m = build(); d = mujoco.MjData(m); d.qpos[:3] = (0, 0, 1.0); mujoco.mj_forward(m, d)\n"
+            "with CameraModel(m, noise_sigma=0) as c: sys.stdout.buffer.write(c.ideal(d).tobytes())\n")
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k != "PYOPENGL_PLATFORM"}  # MuJoCo set it here for EGL
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=120,
+                         env={**env, "MUJOCO_GL": "osmesa"})
+    assert out.returncode == 0, out.stderr.decode()[-500:]
+    osmesa = np.frombuffer(out.stdout, dtype=np.uint8)
+    model = build()
+    data = mujoco.MjData(model)
+    data.qpos[:3] = (0, 0, 1.0)
+    mujoco.mj_forward(model, data)
+    with CameraModel(model, noise_sigma=0) as camera:
+        egl = camera.ideal(data)
+    assert osmesa.size == egl.size and np.abs(osmesa.astype(int) - egl.ravel()).mean() <= 1.0
