@@ -2,9 +2,8 @@
 
 import os
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # before anything imports mujoco: it picks its GL backend then
-
-import tauhil  # noqa: E402,F401  (before NumPy: one BLAS thread per process, see tauhil/__init__.py)
+import tauhil  # noqa: F401  (first, before NumPy: one BLAS thread per process, see tauhil/__init__.py)
+import sim  # noqa: F401  (before anything imports mujoco: it chooses MUJOCO_GL, EGL or OSMesa)
 
 from hypothesis import HealthCheck, settings
 
