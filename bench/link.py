@@ -88,6 +88,22 @@ def run(n_frames: int = 300, repeats: int = 3) -> list[dict]:
     return rows
 
 
+def kernel_ms(native: bool, batch, repeats: int = 5) -> float:
+    """Median time [ms] of the device kernel on one 160x160 frame pair (thesis scheme)."""
+    from hil.kernel import Kernel, KernelConfig
+
+    kernel = Kernel(KernelConfig(f_px=Camera().f_px), native=native)
+    if native and kernel.native is None:
+        return float("nan")
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for prev, curr in zip(batch[:-1], batch[1:]):
+            kernel.estimate(prev, curr, 1.0 / THESIS_FPS)
+        times.append((time.perf_counter() - start) / (len(batch) - 1) * 1e3)
+    return statistics.median(times)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=300)
@@ -103,6 +119,10 @@ def main() -> None:
     print("real AI-deck link budget (SPEC §5):")
     for text, rate in LINK_BUDGET:
         print(f"  {text:<56} {rate / 1e6:>7.3f} MB/s  = {rate / FRAME_BYTES:>7.1f} frames/s of 160x160")
+    batch = frames(60)
+    c_ms, numpy_ms = kernel_ms(True, batch), kernel_ms(False, batch)
+    print(f"device kernel per frame: {c_ms:.3f} ms with its C integer pass, {numpy_ms:.3f} ms in NumPy "
+          f"({numpy_ms / c_ms:.1f}x)")
     tcp = next(r for r in rows if r["link"] == "TCP loopback")
     print(f"target: >= {TARGET_TCP_FPS} frames/s lockstep over TCP loopback: "
           f"{'met' if tcp['median_fps'] >= TARGET_TCP_FPS else 'NOT met'} ({tcp['median_fps']:.0f})")
