@@ -34,6 +34,9 @@ is Q8.8 grey levels (uint16, 0-65,280), so dI in those passes is Q8 (curr << 8 m
 warped value).  The centred scheme's refine passes take gradients from the warped frame
 rounded back to grey levels, which keeps the bounds above.  The motion (s, tx, ty) and
 the per-row and per-column source coordinates are float32.
+
+The integer pass (Sobel, dI, the nine sums) also exists in C, hil/native/sums.c, which
+the kernel uses when pip built it: the same numbers, bit for bit, in about half the time.
 """
 
 from __future__ import annotations
