@@ -71,7 +71,6 @@ def golden_paths(args: argparse.Namespace) -> dict:
 def cmd_fly(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from sim import params as P
     from studies import fly
 
     if args.view and not os.environ.get("DISPLAY"):
@@ -82,7 +81,9 @@ def cmd_fly(args: argparse.Namespace) -> int:
                              noise_sigma=args.noise, seed=args.seed, out=Path(args.out), save_frames=args.save_frames,
                              view=args.view)
     options.check()
-    expected = max(1, int(round((P.LAUNCH_TAU_S - min(args.tau_cr, P.LAUNCH_TAU_S)) * args.fps)) + 1)
+    config = options.flight_config()  # frames expected: from launch to the frame after true tau meets tau_cr
+    approach_s = max(0.0, config.start_depth_m / config.velocity_m_s[2] - args.tau_cr)
+    expected = int(approach_s * args.fps + 1e-9) + 2
     with tqdm(total=expected, desc="fly", unit="frame", file=sys.stderr, disable=args.quiet) as bar:
         summary = fly.run(options, progress=bar.update)
     run, accuracy = summary["run"], summary["accuracy"]
