@@ -18,11 +18,14 @@ import csv
 import json
 import math
 import platform
+import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from importlib import metadata
 from pathlib import Path
@@ -327,23 +330,51 @@ def truth_row(k: int, t_s: float, truth, prev_truth, dt: float, centered: bool) 
 
 def fly_logged(options: FlyOptions, config: FlightConfig, out: Path, progress, device_url) -> dict:
     """The flight with the device in the loop, whatever drives the trigger, so that every
-    run compares it with the reference; then the run folder's outputs."""
+    run compares it with the reference; then the run folder's outputs.
+
+    Ctrl-C (SIGINT, in the main thread) stops the flight at the next frame, so that the
+    log ends on a whole row; a second Ctrl-C interrupts at once.  Either way the outputs
+    are written and KeyboardInterrupt is raised.
+    """
     loop = DeviceInTheLoop(options, out, device_url, progress)
     started = time.perf_counter()
-    interrupted = False
+    stop, flying = threading.Event(), threading.Event()
     result = None
-    try:
-        result = fly(config, loop.tau_source, view=options.view, on_ready=loop.connect)
-    except KeyboardInterrupt:
-        interrupted = True
-    finally:
-        summary = None
-        loop.close()
-        if loop.log is not None:  # None: the device never answered, so nothing was flown
-            summary = write_outputs(options, config, loop, result, time.perf_counter() - started, interrupted, out)
-    if interrupted:
+    with stop_on_sigint(stop, flying):  # through the outputs too: Ctrl-C then cannot cut them short
+        try:
+            flying.set()
+            result = fly(config, loop.tau_source, view=options.view, on_ready=loop.connect, should_stop=stop.is_set)
+        except KeyboardInterrupt:
+            stop.set()
+        finally:
+            flying.clear()
+            summary = None
+            loop.close()
+            if loop.log is not None:  # None: the device never answered, so nothing was flown
+                summary = write_outputs(options, config, loop, None if stop.is_set() else result,
+                                        time.perf_counter() - started, stop.is_set(), out)
+    if stop.is_set():
         raise KeyboardInterrupt
     return summary
+
+
+@contextmanager
+def stop_on_sigint(stop: threading.Event, flying: threading.Event):
+    """While inside: SIGINT sets ``stop``; a second one while ``flying`` raises KeyboardInterrupt."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        if stop.is_set() and flying.is_set():
+            raise KeyboardInterrupt
+        stop.set()
+
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def write_outputs(options, config, loop: DeviceInTheLoop, result, wall_s: float, interrupted: bool,

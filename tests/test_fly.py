@@ -108,6 +108,23 @@ def test_interrupted_run_keeps_a_valid_log(tmp_path):
     assert all(math.isfinite(float(r["tau_true_s"])) for r in rows)
 
 
+def test_a_second_ctrl_c_stops_at_once_and_still_keeps_the_outputs(tmp_path):
+    proc = subprocess.Popen([sys.executable, "-m", "tauhil", "fly", "--quiet", "--out", str(tmp_path), "--start", "d0",
+                             "--speed", "0.6", "--estimator", "refine3"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    csv_path = tmp_path / "frames.csv"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and (not csv_path.exists() or csv_path.read_text().count("\n") < 11):
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "Traceback" not in err
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["interrupted"] is True and summary["run"]["frames"] >= 10
+    assert (tmp_path / "tau.png").is_file()
+
+
 def test_a_device_lost_mid_flight_ends_the_run_with_the_frame_logged_as_lost(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "tauhil", "fly", "--quiet", "--out", str(tmp_path), "--start", "d0",
                              "--speed", "0.6", "--estimator", "refine3"],
