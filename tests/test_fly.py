@@ -88,15 +88,21 @@ def test_device_protocol_mismatch_is_reported(tmp_path):
     assert result.returncode == 2 and "protocol mismatch" in result.stderr
 
 
-def test_interrupted_run_keeps_a_valid_log(tmp_path):
-    # A slow climb from 2 m gives a long flight; interrupt it part way.
-    proc = subprocess.Popen([sys.executable, "-m", "tauhil", "fly", "--out", str(tmp_path), "--start", "d0",
+def long_flight(out, rows: int) -> subprocess.Popen:
+    """tauhil fly on a slow climb from 2 m (a long flight), once ``rows`` frames are logged."""
+    proc = subprocess.Popen([sys.executable, "-m", "tauhil", "fly", "--quiet", "--out", str(out), "--start", "d0",
                              "--speed", "0.6", "--estimator", "refine3"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    csv_path = tmp_path / "frames.csv"
+    csv_path = out / "frames.csv"
     deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and (not csv_path.exists() or csv_path.read_text().count("\n") < 21):  # header + 20 rows
-        time.sleep(0.1)
+    while time.monotonic() < deadline and (not csv_path.exists() or csv_path.read_text().count("\n") < rows + 1):
+        time.sleep(0.05)
+    return proc
+
+
+def test_interrupted_run_keeps_a_valid_log(tmp_path):
+    proc = long_flight(tmp_path, 20)
+    csv_path = tmp_path / "frames.csv"
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err
@@ -109,13 +115,7 @@ def test_interrupted_run_keeps_a_valid_log(tmp_path):
 
 
 def test_a_second_ctrl_c_stops_at_once_and_still_keeps_the_outputs(tmp_path):
-    proc = subprocess.Popen([sys.executable, "-m", "tauhil", "fly", "--quiet", "--out", str(tmp_path), "--start", "d0",
-                             "--speed", "0.6", "--estimator", "refine3"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    csv_path = tmp_path / "frames.csv"
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and (not csv_path.exists() or csv_path.read_text().count("\n") < 11):
-        time.sleep(0.05)
+    proc = long_flight(tmp_path, 10)
     proc.send_signal(signal.SIGINT)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
@@ -126,13 +126,8 @@ def test_a_second_ctrl_c_stops_at_once_and_still_keeps_the_outputs(tmp_path):
 
 
 def test_a_device_lost_mid_flight_ends_the_run_with_the_frame_logged_as_lost(tmp_path):
-    proc = subprocess.Popen([sys.executable, "-m", "tauhil", "fly", "--quiet", "--out", str(tmp_path), "--start", "d0",
-                             "--speed", "0.6", "--estimator", "refine3"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = long_flight(tmp_path, 10)
     csv_path = tmp_path / "frames.csv"
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and (not csv_path.exists() or csv_path.read_text().count("\n") < 11):
-        time.sleep(0.05)
     emulator = int(open(f"/proc/{proc.pid}/task/{proc.pid}/children").read().split()[0])  # the built-in one
     os.kill(emulator, signal.SIGKILL)
     _, err = proc.communicate(timeout=60)
