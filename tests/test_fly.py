@@ -140,7 +140,8 @@ def test_a_device_lost_mid_flight_ends_the_run_with_the_frame_logged_as_lost(tmp
     assert [e["kind"] for e in summary["run"]["link_events"]][-1] == "gave up"
 
 
-@pytest.mark.skipif(not __import__("shutil").which("Xvfb"), reason="needs Xvfb for a virtual display")
+@pytest.mark.skipif(not __import__("shutil").which("Xvfb") and not os.environ.get("CI"),
+                    reason="needs Xvfb for a virtual display (scripts/setup installs it; under CI it must be there)")
 def test_view_opens_mujocos_viewer_on_a_display(tmp_path):
     display = ":97"
     xvfb = subprocess.Popen(["Xvfb", display, "-screen", "0", "1024x768x24"], stdout=subprocess.DEVNULL,
