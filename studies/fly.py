@@ -32,10 +32,10 @@ from pathlib import Path
 
 import numpy as np
 
-from hil import Device, LinkClosed, device_for_url
-from reference import ESTIMATORS, Camera, Ema, estimate
-from reference.ema import ORIGINAL_ALPHA, ORIGINAL_CLAMP_S
+from hil import Device, LinkClosed
+from reference import ESTIMATORS, Ema, estimate
 from sim import params as P
+from studies.device import EMA_ALPHA, TAU_CLAMP_S, connect
 from sim.flight import FlightConfig, fly
 from sim.model import CeilingPattern
 
@@ -43,7 +43,6 @@ RUN_FORMAT_VERSION = 1
 TRIGGERS = ("device", "reference", "truth")
 TAU_WINDOW_S = 1.0
 TAU_BAND_S = 0.05
-EMA_ALPHA, TAU_CLAMP_S = ORIGINAL_ALPHA, ORIGINAL_CLAMP_S  # the original's filter (SPEC §2)
 DEFAULT_TAU_CR_S, DEFAULT_MY_N_MM = P.DEFAULT_TAU_CR_S, P.DEFAULT_MY_N_MM
 
 CSV_COLUMNS = [
@@ -193,21 +192,6 @@ def run(options: FlyOptions | None = None, progress=None, **overrides) -> dict:
             emulator.stop()
 
 
-def connect(url: str, options: FlyOptions) -> Device:
-    """The device at ``url``, told the camera and the estimator's settings."""
-    settings = ESTIMATORS[options.estimator]
-    camera = Camera()
-    device = device_for_url(url)
-    try:
-        device.info()
-        device.configure(camera.f_px, camera.width, camera.height, scheme=settings["scheme"],
-                         refine=settings["refine"], ema_alpha=EMA_ALPHA, tau_clamp_max_s=TAU_CLAMP_S[1])
-    except BaseException:
-        device.close()
-        raise
-    return device
-
-
 class DeviceInTheLoop:
     """Every frame goes to the device and to the host's reference, and into the log.
 
@@ -235,7 +219,7 @@ class DeviceInTheLoop:
 
     def connect(self) -> None:
         self.url = self.device_url()
-        self.device = connect(self.url, self.options)
+        self.device = connect(self.url, self.options.estimator)
         self.log = FlightLog(self.out / "frames.csv")
 
     def tau_source(self, frame: np.ndarray, t_s: float, truth):

@@ -14,12 +14,11 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-from reference import ESTIMATORS, Camera, Ema, estimate
-from reference.ema import ORIGINAL_ALPHA, ORIGINAL_CLAMP_S
+from reference import ESTIMATORS, Ema, estimate
+from studies.device import EMA_ALPHA, TAU_CLAMP_S, connect
 from studies.reward import reward
 
 TAU_SOURCES = ("truth", *ESTIMATORS)
-EMA_ALPHA, TAU_CLAMP_S = ORIGINAL_ALPHA, ORIGINAL_CLAMP_S  # the original's filter (SPEC §2)
 
 
 @dataclass(frozen=True)
@@ -46,13 +45,7 @@ def tau_function(spec: RolloutSpec):
     settings = ESTIMATORS[spec.tau_source]
     dt = 1.0 / spec.fps
     if spec.via_device:
-        from hil import device_for_url
-
-        device = device_for_url("emulator://")
-        device.info()
-        camera = Camera()
-        device.configure(camera.f_px, camera.width, camera.height, scheme=settings["scheme"],
-                         refine=settings["refine"], ema_alpha=EMA_ALPHA, tau_clamp_max_s=TAU_CLAMP_S[1])
+        device = connect("emulator://", spec.tau_source)
         counter = iter(range(1 << 30))
 
         def from_device(frame, t_s, truth):
