@@ -128,8 +128,8 @@ class Kernel:
         max_d = 255 * Q8 if config.refine else 255
         self.exact_in_float64 = max_g2 * max(max_g2, max_d) * self.n_samples < 2**53
         self.terms = np.empty((4, self.n_samples), dtype=np.float64 if self.exact_in_float64 else np.int64)
-        self.d = np.array([config.f_px, config.f_px, 0.5], dtype=np.float32) / np.float32(gradient_units)
-        self.d_scalars = list(self.d)
+        # D (module docstring) as three np.float32 scalars, for the scalar solve.
+        self.d = list(np.array([config.f_px, config.f_px, 0.5], dtype=np.float32) / np.float32(gradient_units))
 
     # -- integer steps -------------------------------------------------------------
 
@@ -174,7 +174,7 @@ class Kernel:
         b_i = -(S_it d_i) / (255 dt units), then gauss_solve_f32.
         """
         s = list(sums.astype(np.float32))  # np.float32 scalars
-        d = self.d_scalars
+        d = self.d
         xx, xy, xg, yy, yg, gg = s[:6]
         rows = ((xx, xy, xg), (xy, yy, yg), (xg, yg, gg))
         matrix = [[(rows[i][j] * d[i]) * d[j] for j in range(3)] for i in range(3)]
