@@ -22,18 +22,24 @@ def thesis_frames(n: int, seed: int = 0, size: int = 160, depth_m: float = 1.0, 
 
 
 @contextmanager
+def serving(emulator: Emulator, serve, endpoint):
+    """Run ``serve(endpoint)`` in a thread until the block ends, then stop the emulator."""
+    thread = threading.Thread(target=serve, args=(endpoint,), daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        emulator.stop()
+        thread.join(timeout=5)
+
+
+@contextmanager
 def tcp_emulator(timing: str = "none", faults: Faults = Faults()):
     """An emulator serving on an ephemeral loopback port, in a thread: yields (emulator, port)."""
     emulator = Emulator(timing, faults)
     server = emulator.bind_tcp("127.0.0.1", 0)
-    port = server.getsockname()[1]
-    thread = threading.Thread(target=emulator.serve_tcp, args=(server,), daemon=True)
-    thread.start()
-    try:
-        yield emulator, port
-    finally:
-        emulator.stop()
-        thread.join(timeout=5)
+    with serving(emulator, emulator.serve_tcp, server):
+        yield emulator, server.getsockname()[1]
 
 
 @contextmanager
@@ -41,10 +47,5 @@ def pty_emulator(timing: str = "none", faults: Faults = Faults()):
     """An emulator speaking UART framing on a pseudo-terminal: yields (emulator, path)."""
     emulator = Emulator(timing, faults)
     main_fd, path = emulator.open_pty()
-    thread = threading.Thread(target=emulator.serve_pty, args=(main_fd,), daemon=True)
-    thread.start()
-    try:
+    with serving(emulator, emulator.serve_pty, main_fd):
         yield emulator, path
-    finally:
-        emulator.stop()
-        thread.join(timeout=5)
