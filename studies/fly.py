@@ -212,7 +212,8 @@ class DeviceInTheLoop:
         self.device: Device | None = None
         self.log: FlightLog | None = None
         self.prev: tuple[np.ndarray, object] | None = None  # (frame, truth)
-        self.frames: list[np.ndarray] = []
+        self.n_frames = 0
+        self.frames: list[np.ndarray] = []  # kept only with save_frames
         self.pending: tuple[dict, object] | None = None  # (row, future of its reference estimate)
         self.lost = 0
         self.first_frame_wall = self.last_frame_wall = None
@@ -225,10 +226,12 @@ class DeviceInTheLoop:
     def tau_source(self, frame: np.ndarray, t_s: float, truth):
         """Send the frame, start its reference estimate, and return ``settle``: the flight
         steps ahead while the device computes, then calls it for the tau (sim.flight.TauSource)."""
-        k = len(self.frames)
+        k = self.n_frames
+        self.n_frames += 1
         self.first_frame_wall = self.first_frame_wall or time.perf_counter()
         self.last_frame_wall = time.perf_counter()
-        self.frames.append(frame)
+        if self.options.save_frames:
+            self.frames.append(frame)
         row = truth_row(k, t_s, truth, self.prev[1] if self.prev else None, self.dt,
                         self.settings["scheme"] == "centered")
         try:
@@ -370,7 +373,7 @@ def write_outputs(options, config, loop: DeviceInTheLoop, result, wall_s: float,
         span = loop.last_frame_wall - loop.first_frame_wall
         summary["run"]["frames_per_s"] = (len(rows) - 1) / span if span > 0 else None
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
-    if options.save_frames and loop.frames:
+    if loop.frames:
         np.save(out / "frames.npy", np.stack(loop.frames), allow_pickle=False)
     if rows:
         plot_tau(rows, out / "tau.png", options)
