@@ -330,7 +330,11 @@ def fly_logged(options: FlyOptions, config: FlightConfig, out: Path, progress, d
     with stop_on_sigint(stop, flying):  # through the outputs too: Ctrl-C then cannot cut them short
         try:
             flying.set()
-            result = fly(config, loop.tau_source, view=options.view, on_ready=loop.connect, should_stop=stop.is_set)
+            on_ready = loop.connect  # the built-in emulator starts meanwhile: connect once the model is built
+            if options.device is not None:  # a given device: a bad URL or an unreachable device fails first
+                loop.connect()
+                on_ready = None
+            result = fly(config, loop.tau_source, view=options.view, on_ready=on_ready, should_stop=stop.is_set)
         except KeyboardInterrupt:
             stop.set()
         finally:

@@ -84,8 +84,18 @@ def cmd_fly(args: argparse.Namespace) -> int:
     config = options.flight_config()  # frames expected: from launch to the frame after true tau meets tau_cr
     approach_s = max(0.0, config.start_depth_m / config.velocity_m_s[2] - args.tau_cr)
     expected = int(approach_s * args.fps + 1e-9) + 2
-    with tqdm(total=expected, desc="fly", unit="frame", file=sys.stderr, disable=args.quiet) as bar:
-        summary = fly.run(options, progress=bar.update)
+    bars = []  # the bar appears with the first frame, not before an error about the device
+
+    def progress(n: int) -> None:
+        if not bars:
+            bars.append(tqdm(total=expected, desc="fly", unit="frame", file=sys.stderr, disable=args.quiet))
+        bars[0].update(n)
+
+    try:
+        summary = fly.run(options, progress=progress)
+    finally:
+        for bar in bars:
+            bar.close()
     run, accuracy = summary["run"], summary["accuracy"]
     outcome = run["outcome"]
     print(f"landing: {outcome['verdict']} ({outcome['pads_attached']} pads"

@@ -62,7 +62,7 @@ def test_fly_through_a_faulty_emulator_and_saving_frames(tmp_path):
     (["--view"], "display"),
 ])
 def test_bad_input_is_one_line(args, phrase, tmp_path):
-    result = tauhil("fly", "--quiet", "--out", str(tmp_path), *args)
+    result = tauhil("fly", "--out", str(tmp_path), *args)  # no --quiet: no progress bar before the error either
     assert result.returncode == 2
     assert phrase in result.stderr and len(result.stderr.strip().splitlines()) == 1
 
