@@ -23,6 +23,7 @@ from sim.camera import SENSOR_MODEL
 from sim.control import LaunchProfile
 from sim.imu import Imu
 from sim.latency import Latency
+from sim.trigger import FLIP_TIMINGS
 from sim.model import CeilingPattern
 from sim.physics import Physics
 from sim.sensor import Sensor
@@ -56,6 +57,7 @@ class FlightConfig:
     physics: Physics = field(default_factory=Physics)
     sensor: Sensor = field(default_factory=Sensor)
     imu: Imu = field(default_factory=Imu)
+    flip_timing: str = "threshold"  # or "predicted" (sim.trigger)
 
     def __post_init__(self) -> None:
         if not (0 < self.speed_m_s <= MAX_SPEED_M_S):
@@ -66,6 +68,8 @@ class FlightConfig:
             raise ValueError(f"start must be tau0 or d0, got {self.start!r}")
         if self.launch not in LAUNCHES:
             raise ValueError(f"launch must be one of {', '.join(LAUNCHES)}, got {self.launch!r}")
+        if self.flip_timing not in FLIP_TIMINGS:
+            raise ValueError(f"flip timing must be one of {', '.join(FLIP_TIMINGS)}, got {self.flip_timing!r}")
         if self.start == "d0" and not 0 < self.d0_m <= MAX_DEPTH_M:
             raise ValueError(f"d0 must be in (0, {MAX_DEPTH_M:g}] m, got {self.d0_m!r}")
         if not (self.tau_cr_s >= 0 and self.my_n_mm >= 0):

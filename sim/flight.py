@@ -6,7 +6,8 @@ sub-frames over the rows' exposures), the IMU's reading for it (sim.imu), and as
 ``tau_source(frame, t_s, truth, imu)`` for the tau that drives the trigger (ground truth,
 the reference on the host, or a device).  When that tau is at or below tau_cr while
 climbing faster than 0.5 m/s, the flip starts at the frame's capture time plus the
-latency (sim.latency): until then the controller still tracks its set-point.  Frames
+latency (sim.latency; sim.trigger has the other timing, which predicts the crossing):
+until then the controller still tracks its set-point.  Frames
 stop at the trigger: after it the camera turns away from the ceiling.
 
 A tau source may answer later (a device computing over a link): the flight then steps
@@ -29,7 +30,7 @@ import mujoco
 import numpy as np
 
 from reference.scene import Truth
-from sim import params as P
+from sim import params as P, trigger
 from sim.camera import CameraModel
 from sim.config import MAX_SPEED_M_S, FlightConfig  # noqa: F401  (re-exported: the flight's conditions)
 from sim.exposure import Exposure, image_motion_px_s
@@ -125,12 +126,15 @@ class FrameLoop:
         result.n_frames += 1
         if self.on_frame is not None:
             self.on_frame(record)
-        fires = reading.tau_s <= config.tau_cr_s and capture.climb_m_s > TRIGGER_MIN_VZ_M_S
+        age_s = config.latency.known_s(reading, self.sensor_lag_s)
+        fires = capture.climb_m_s > TRIGGER_MIN_VZ_M_S and trigger.fires(
+            config.flip_timing, reading.tau_s, config.tau_cr_s, 1.0 / config.fps, age_s)
         stopped = should_stop is not None and should_stop()
         flip_step = None
         if fires:
             result.latency_s = config.latency.seconds(reading, self.sensor_lag_s, self.latency_rng)
-            flip_step = capture.step + int(math.ceil(result.latency_s / P.TIMESTEP_S - 1e-9))
+            delay_s = trigger.flip_delay_s(config.flip_timing, reading.tau_s, config.tau_cr_s, result.latency_s, age_s)
+            flip_step = capture.step + int(math.ceil(delay_s / P.TIMESTEP_S - 1e-9))
             result.trigger_s, result.trigger_tau_true_s = t_s, truth.tau_s
         if saved is not None and (stopped or truth.depth_m <= 0.0 or (fires and flight.step_count > flip_step)):
             self.restore(saved)  # the steps ahead assumed the flight goes on untouched

@@ -99,6 +99,18 @@ class Latency:
             value = sensor_lag_s + self.handoff_s + compute + self.delivery_s + self.tick_s * u
         return max(value, sensor_lag_s)
 
+    def known_s(self, reading: TauReading, sensor_lag_s: float) -> float:
+        """The part of ``seconds`` [s] the flight controller knows when the result arrives:
+        all of it but the jitter (for ``budget``, the wait for the tick; sim.trigger)."""
+        if self.mode == "none":
+            return 0.0
+        if self.mode == "fixed":
+            return self.mean_s
+        if self.mode == "measured":
+            return sensor_lag_s + reading.round_trip_s if math.isfinite(reading.round_trip_s) else sensor_lag_s
+        compute = reading.compute_s if math.isfinite(reading.compute_s) else 0.0
+        return sensor_lag_s + self.handoff_s + compute + self.delivery_s
+
     def describe(self, sensor_lag_s: float, compute_s: float = 0.0) -> str:
         """One line: what this latency is, in ms."""
         if self.mode == "none":

@@ -127,7 +127,8 @@ def markdown(summary: dict) -> list[str]:
     lines = [f"Policy tau_cr = {summary['policy']['tau_cr_s']:.3f} s, My = {summary['policy']['my_n_mm']:.2f} N mm, "
              f"{summary['flights']} flights, tau from {conditions['tau_source']}"
              f"{' via the device' if conditions['via_device'] else ''}, {conditions.get('realism', 'realistic')} "
-             f"simulator, launch {conditions.get('launch', 'moving')}, latency {conditions.get('latency', 'none')}.",
+             f"simulator, launch {conditions.get('launch', 'moving')}, latency {conditions.get('latency', 'none')}, "
+             f"IMU {conditions.get('imu', 'ignored')}, flip timing {conditions.get('flip_timing', 'threshold')}.",
              "", "| landing | count | rate | 95 % interval | thesis (camera) |", "| --- | ---: | ---: | --- | ---: |"]
     for verdict, value in summary["rates"].items():
         thesis = f"{100 * THESIS[verdict]:.1f} %" if verdict in THESIS else ""

@@ -37,6 +37,7 @@ from sim.flight import FlightConfig, fly
 from sim.latency import Latency
 from sim.model import CeilingPattern
 from sim.sensor import Sensor
+from sim.trigger import FLIP_TIMINGS
 from studies.device import IMU_CORRECTIONS
 from studies.device_loop import DeviceInTheLoop
 from studies.fly_plot import plot_tau
@@ -87,6 +88,7 @@ class FlyOptions:
     exposure_ms: float | None = None
     camera_off: tuple[str, ...] = ()  # CAMERA_EFFECTS turned off
     imu: str = "corrected"  # or "ignored" (studies.device.IMU_CORRECTIONS)
+    flip_timing: str = "threshold"  # or "predicted" (sim.trigger)
     video: Path | None = None  # an MP4 of the flight (studies.video)
     mcap: Path | None = None  # an MCAP log of the flight (studies.mcap_log)
     mcap_profile: str = "foxglove"  # or "ros2": a ROS 2 bag (studies.ros2_log)
@@ -122,6 +124,8 @@ class FlyOptions:
             raise ValueError(f"unknown launch {self.launch!r}; expected one of {', '.join(LAUNCHES)}")
         if self.imu not in IMU_CORRECTIONS:
             raise ValueError(f"unknown --imu {self.imu!r}; expected one of {', '.join(IMU_CORRECTIONS)}")
+        if self.flip_timing not in FLIP_TIMINGS:
+            raise ValueError(f"unknown --flip-timing {self.flip_timing!r}; expected one of {', '.join(FLIP_TIMINGS)}")
         if self.latency not in LATENCY_MODES:
             raise ValueError(f"unknown latency {self.latency!r}; expected one of {', '.join(LATENCY_MODES)}")
         if self.camera not in ("hm01b0", "ideal"):
@@ -160,7 +164,7 @@ class FlyOptions:
         """The flight these options ask for."""
         common = dict(pattern=CeilingPattern(self.pattern, self.period_m), fps=self.fps, speed_m_s=self.speed_m_s,
                       angle_deg=self.angle_deg, tau_cr_s=self.tau_cr_s, my_n_mm=self.my_n_mm, start=self.start,
-                      d0_m=self.d0_m, noise_sigma=self.noise_sigma, seed=self.seed)
+                      d0_m=self.d0_m, noise_sigma=self.noise_sigma, seed=self.seed, flip_timing=self.flip_timing)
         if self.idealised:
             return FlightConfig.idealised(**common)
         return FlightConfig(**common, launch=self.launch, latency=self.latency_model(), sensor=self.sensor())

@@ -113,7 +113,8 @@ def write_outputs(out: Path, rows: list[dict], history: list, config: LearnConfi
     c = config.conditions
     (out / "learn.md").write_text(
         f"# EPHE learning ({c.tau_source} tau, V = {c.speed_m_s} m/s, {c.angle_deg}°, {c.fps} FPS, "
-        f"{c.realism} simulator, launch {c.launch}, latency {c.latency})\n\n" + "\n".join(lines) +
+        f"{c.realism} simulator, launch {c.launch}, latency {c.latency}, IMU {c.imu}, "
+        f"flip timing {c.flip_timing})\n\n" + "\n".join(lines) +
         f"\n\nLearned policy: tau_cr = {mu[0] / 10:.3f} s, My = {mu[1]:.2f} N mm "
         f"(σ = {sigma[0] / 10:.3f} s, {sigma[1]:.2f} N mm).\n\n" + rollout_shares(rows) + "\n")
 

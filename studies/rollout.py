@@ -31,6 +31,7 @@ from dataclasses import asdict, dataclass
 
 from reference import ESTIMATORS, Ema, estimate
 from reference.scene import CURRENT_SENSOR_MODEL, check_sensor_model
+from sim.trigger import FLIP_TIMINGS
 from studies.device import EMA_ALPHA, IMU_CORRECTIONS, TAU_CLAMP_S, connect, gap8_compute_s, imu_estimate_args
 from studies.reward import reward
 
@@ -62,13 +63,14 @@ class RolloutSpec:
     jitter_ms: float = 0.0  # with latency "fixed": the half-width of a uniform jitter [ms]
     sensor: str = "hm01b0"
     imu: str = "corrected"  # or "ignored": what an estimator does with the IMU (studies.device)
+    flip_timing: str = "threshold"  # or "predicted": how the trigger times the flip (sim.trigger)
 
     def __post_init__(self) -> None:
         if self.tau_source not in TAU_SOURCES:
             raise ValueError(f"unknown tau source {self.tau_source!r}; expected one of {', '.join(TAU_SOURCES)}")
         check_sensor_model(self.sensor_model)
         for name, allowed in (("realism", REALISMS), ("latency", LATENCIES), ("sensor", SENSORS),
-                              ("imu", IMU_CORRECTIONS)):
+                              ("imu", IMU_CORRECTIONS), ("flip_timing", FLIP_TIMINGS)):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"unknown {name} {getattr(self, name)!r}; expected one of {', '.join(allowed)}")
 
@@ -80,7 +82,8 @@ def flight_config(spec: RolloutSpec):
     from sim.sensor import Sensor
 
     common = dict(fps=spec.fps, speed_m_s=spec.speed_m_s, angle_deg=spec.angle_deg, tau_cr_s=spec.tau_cr_s,
-                  my_n_mm=spec.my_n_mm, noise_sigma=spec.noise_sigma, seed=spec.seed, sensor_model=spec.sensor_model)
+                  my_n_mm=spec.my_n_mm, noise_sigma=spec.noise_sigma, seed=spec.seed, sensor_model=spec.sensor_model,
+                  flip_timing=spec.flip_timing)
     if spec.realism == "idealised":
         return FlightConfig.idealised(**common)
     latency = {"budget": Latency(), "none": Latency.none(),

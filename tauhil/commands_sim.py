@@ -57,7 +57,7 @@ def cmd_fly(args: argparse.Namespace) -> int:
                                  save_frames=args.save_frames, view=args.view, launch=args.launch,
                                  latency=args.latency, latency_ms=args.latency_ms, idealised=args.idealised,
                                  camera=args.camera, exposure_ms=args.exposure_ms, camera_off=tuple(args.camera_off),
-                                 imu=args.imu,
+                                 imu=args.imu, flip_timing=args.flip_timing,
                                  video=Path(args.video) if args.video else None,
                                  mcap=Path(args.mcap) if args.mcap else None, mcap_profile=args.mcap_profile)
         options.check()
@@ -92,8 +92,8 @@ def print_flight(summary: dict, out: Path, saved_frames: bool) -> None:
     print(f"landing: {outcome['verdict']} ({outcome['pads_attached']} pads"
           f"{', body contact' if outcome['body_contact'] else ''}{', rotor contact' if outcome['rotor_contact'] else ''})"
           f", trigger at t = {run['trigger_s']:.3f} s (true tau {run['trigger_tau_true_s']:.3f} s)"
-          + (f", flip {1e3 * run['latency_s']:.1f} ms later" if run.get("latency_s") == run.get("latency_s")
-             and run.get("latency_s") is not None else ""))
+          + (f", flip {1e3 * (run['flip_s'] - run['trigger_s']):.1f} ms later" if run.get("flip_s") is not None
+             and run.get("trigger_s") is not None else ""))
     for who in ("reference", "device", "uncorrected"):  # uncorrected: the reference without the IMU
         stats = accuracy.get(who, {})
         if stats.get("n"):
@@ -118,7 +118,8 @@ def rollout_conditions(args: argparse.Namespace, tau_cr_s: float = 0.0, my_n_mm:
                            tau_source=args.tau_source, via_device=args.via_device,
                            realism="idealised" if args.idealised else "realistic", launch=args.launch,
                            latency=latency, latency_ms=mean, jitter_ms=jitter,
-                           sensor="ideal" if args.camera == "ideal" else "hm01b0", imu=args.imu)
+                           sensor="ideal" if args.camera == "ideal" else "hm01b0", imu=args.imu,
+                           flip_timing=args.flip_timing)
 
 
 def cmd_learn(args: argparse.Namespace) -> int:

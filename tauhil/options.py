@@ -155,7 +155,8 @@ def latency_ms(text: str) -> tuple[float, float]:
 
 
 def add_realism(parser: argparse.ArgumentParser, launch: str, measured: bool = False) -> None:
-    """The simulator's realism: --idealised, --launch, --latency, --latency-ms, --imu, --camera."""
+    """The simulator's realism: --idealised, --launch, --latency, --latency-ms, --imu, --camera;
+    and --flip-timing, which acts with the latency."""
     modes = ["budget", "measured", "none"] if measured else ["budget", "none"]
     parser.add_argument("--idealised", action="store_true",
                         help="fly the first simulator: every flight alike, no latency, rigid legs with pads that "
@@ -169,6 +170,11 @@ def add_realism(parser: argparse.ArgumentParser, launch: str, measured: bool = F
                         + ", or none (default budget)")
     parser.add_argument("--latency-ms", type=latency_ms, default=None, metavar="MEAN[,JITTER]",
                         help="instead, a fixed latency [ms] with a uniform jitter of +-JITTER")
+    parser.add_argument("--flip-timing", choices=["threshold", "predicted"], default="threshold",
+                        help="threshold (default, the thesis's trigger): flip a latency after the first frame whose "
+                             "tau <= tau_cr; predicted: the flight controller extrapolates each result's tau (its "
+                             "age known, tau falling 1 s per s) and starts the flip when it reaches tau_cr, no "
+                             "sooner than the result arrives (sim/README.md, \"Trigger\")")
     parser.add_argument("--imu", choices=["corrected", "ignored"], default="corrected",
                         help="corrected (default): an estimator de-rotates with FRAME's gyro and takes the "
                              "tilted plane from its normal (docs/MODEL.md, \"A camera that rotates\"); ignored: "

@@ -222,10 +222,12 @@ STEP_AHEAD_CASES = [
     FlightConfig(tau_cr_s=0.24, my_n_mm=8.0, fps=50, seed=2),  # latency (budget) shorter than a frame: restored
     FlightConfig(tau_cr_s=0.24, my_n_mm=8.0, fps=100, seed=3, latency=Latency.fixed(0.025, 0.005)),  # longer
     FlightConfig(tau_cr_s=0.27, my_n_mm=6.0, fps=100, seed=4, launch="hover"),
+    FlightConfig(tau_cr_s=0.27, my_n_mm=6.0, fps=100, seed=6, launch="hover", flip_timing="predicted"),
 ]
 
 
-@pytest.mark.parametrize("config", STEP_AHEAD_CASES, ids=["ideal-perch", "ideal-strike", "budget", "long", "hover"])
+@pytest.mark.parametrize("config", STEP_AHEAD_CASES,
+                         ids=["ideal-perch", "ideal-strike", "budget", "long", "hover", "predicted"])
 def test_stepping_ahead_of_a_pending_tau_changes_nothing(config):
     frames = {"now": [], "later": []}
     now = fly(config, lambda frame, t, truth, imu: truth.tau_s, on_frame=lambda r: frames["now"].append(r.frame))
