@@ -14,10 +14,12 @@ Figures, each the median of ``--repeats`` runs:
   fly wall vs sim   wall-clock time of the whole fly command at thesis conditions (start-up
                     and plot included) against its simulated time
   peak RSS          of a process that runs the fly command once (ru_maxrss)
-  tauhil fly        the command's wall time in its own process (--quiet, default flight),
+  tauhil fly        the command's wall time in its own process (--quiet, the default flight:
+                    the target; and with blur and rolling shutter off),
                     and where it goes: interpreter start-up, imports, the flight, the
                     matplotlib import, the plot, the rest of the run, and the process's
-                    teardown after the command returns
+                    exit after the command returns (tauhil.cli.finish, as the console
+                    command ends: without the interpreter's teardown)
   video             what tauhil fly --video adds: writing the default flight's video from
                     its run folder (chase renders, overlay, H.264), per flight and per frame
 
@@ -168,29 +170,31 @@ def timed_plot(*args, **kwargs):
     figures["plot_s"] = time.perf_counter() - start
 
 fly.plot_tau = timed_plot
-code = cli.main(["fly", "--quiet", "--out", sys.argv[1], "--camera-off", "blur", "rolling-shutter"])
+code = cli.main(["fly", "--quiet", "--out", sys.argv[1], *sys.argv[2:]])
 with open(sys.argv[1] + "/summary.json") as handle:
     figures["flight_s"] = json.load(handle)["run"]["wall_time_s"]
 figures.update(started=started, imported=imported, returned=time.time())
 print(json.dumps(figures), flush=True)
-sys.exit(code)
+cli.finish(code)  # as the console command ends (tauhil.cli.entry): no interpreter teardown
 """
 
 
-def fly_command() -> dict:
-    """One ``tauhil fly`` in its own process, and where its wall time goes [s]."""
+def fly_command(*extra: str) -> dict:
+    """One ``tauhil fly --quiet`` (with ``extra`` options) in its own process, and where its wall time goes [s]."""
     with tempfile.TemporaryDirectory() as out:
         launched = time.time()
-        done = subprocess.run([sys.executable, "-c", FLY_PROBE, out], capture_output=True, text=True, check=True)
+        done = subprocess.run([sys.executable, "-c", FLY_PROBE, out, *extra], capture_output=True, text=True,
+                              check=True)
         ended = time.time()
     f = json.loads(done.stdout.strip().splitlines()[-1])
     main_s = f["returned"] - f["imported"]
     return {"wall": ended - launched, "interpreter start-up": f["started"] - launched,
             "imports (tauhil.cli, studies.fly)": f["imported"] - f["started"],
             "flight (model, renderer, emulator, frames)": f["flight_s"],
-            "matplotlib import": f["matplotlib_import_s"], "plot (tau.png)": f["plot_s"],
+            "matplotlib import left (the rest ran beside the flight)": f["matplotlib_import_s"],
+            "plot (tau.png)": f["plot_s"],
             "rest of the run (outputs, emulator stop)": main_s - f["flight_s"] - f["matplotlib_import_s"] - f["plot_s"],
-            "teardown after the command returns": ended - f["returned"]}
+            "exit after the command returns": ended - f["returned"]}
 
 
 def video_s(repeats: int) -> tuple[float, int]:
@@ -231,7 +235,10 @@ def main() -> int:
     wall = statistics.median(f["wall_s"] for f in flights)
     sim_s = statistics.median(f["sim_s"] for f in flights)
     rss = peak_rss_mb()
-    commands = [fly_command() for _ in range(args.repeats)]
+    commands, blur_off_walls = [], []
+    for _ in range(args.repeats):  # the default flight and the one with blur off in turn
+        commands.append(fly_command())
+        blur_off_walls.append(fly_command("--camera-off", *BLUR_OFF)["wall"])
     parts = {name: statistics.median(c[name] for c in commands) for name in commands[0]}
     video, video_frames = video_s(args.repeats)
     met = {"e2e": ratio >= TARGET_E2E_RATIO, "realtime": wall / sim_s < 1, "rss": rss <= TARGET_RSS_MB,
@@ -254,6 +261,7 @@ def main() -> int:
     for name, seconds in parts.items():
         if name != "wall":
             print(f"  {name:<44} {seconds:6.3f} s")
+    print(f"  the same with --camera-off {' '.join(BLUR_OFF)}  {statistics.median(blur_off_walls):6.2f} s")
     print(f"fly --video, added                    {video:10.2f} s = {video / parts['wall']:.1f}x the command's wall "
           f"time ({1e3 * video / video_frames:.0f} ms per video frame, {video_frames} frames)")
     return 0 if all(met.values()) else 1

@@ -84,7 +84,11 @@ def entry() -> None:
     Every output is written and closed by the time a command returns, and a child device
     stops when its standard input closes, so tearing down NumPy, MuJoCo's GL context and
     matplotlib (0.2 s of a 1.5 s flight) would only delay the prompt."""
-    status = main()
+    finish(main())
+
+
+def finish(status: int) -> None:
+    """Flush standard output and error and end the process with ``status`` at once."""
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(status)
