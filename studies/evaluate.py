@@ -29,7 +29,8 @@ CLEAN = ("four-leg", "two-leg")
 SPREAD_COLUMNS = {"speed_factor": ("speed / V", 1.0), "direction_error_deg": ("direction error [deg]", 1.0),
                   "start_tilt_deg": ("start tilt [deg]", 1.0), "start_rate_rad_s": ("start body rate [rad/s]", 1.0),
                   "start_phase": ("frame phase [periods]", 1.0), "latency_s": ("latency [ms]", 1e3),
-                  "trigger_tau_true_s": ("true tau at the trigger [ms]", 1e3)}
+                  "trigger_tau_true_s": ("true tau at the trigger [ms]", 1e3),
+                  "flip_tau_true_s": ("true tau at the flip [ms]", 1e3)}
 THESIS = {"four-leg": 0.237, "two-leg": 0.218}  # camera estimator, 3 m/s, 90° (thesis §3.5)
 
 
@@ -111,7 +112,8 @@ def write_outputs(out: Path, results: list[dict], summary: dict) -> None:
     out.mkdir(parents=True, exist_ok=True)
     columns = ["seed", "verdict", "pads_attached", "body_contact", "rotor_contact", "strike_s", "hold_s",
                "releases", "impact_pitch_deg", "impact_speed_m_s", "trigger_tau_true_s", "latency_s", "flip_s",
-               *[k for k in SPREAD_COLUMNS if k not in ("latency_s", "trigger_tau_true_s")], "reward"]
+               "flip_tau_true_s",
+               *[k for k in SPREAD_COLUMNS if k not in ("latency_s", "trigger_tau_true_s", "flip_tau_true_s")], "reward"]
     with (out / "evaluate.csv").open("w", newline="") as handle:
         writer = csv.DictWriter(handle, columns, extrasaction="ignore")
         writer.writeheader()

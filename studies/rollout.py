@@ -147,4 +147,6 @@ def rollout(spec: RolloutSpec) -> dict:
     return {**asdict(spec), **outcome.as_dict(), **drawn, "pad_times_s": None, "min_clearance_m": result.min_clearance_m,
             "trigger_s": result.trigger_s, "trigger_tau_true_s": result.trigger_tau_true_s,
             "latency_s": result.latency_s, "flip_s": result.flip_s,
+            # the approach keeps its speed until the flip, so tau falls at 1 s per s from the trigger frame's
+            "flip_tau_true_s": result.trigger_tau_true_s - (result.flip_s - result.trigger_s),
             "reward": reward(result.min_clearance_m, outcome.impact_pitch_deg, outcome.pads_attached, touched)}
