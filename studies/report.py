@@ -68,7 +68,15 @@ THESIS = {
              "EPHE found a clean four-leg landing in 4 of its 160 rollouts, so its distribution never centred on the "
              "band. refine3 is the most accurate but waits longest for the GAP8, 2-3 refinement passes of about 11 ms "
              "each (with the IMU's homography it would be 0.5 s a frame, so it flies uncorrected), and the spread of "
-             "that wait spreads its flip.",
+             "that wait spreads its flip: its flights with 3 passes flip 11 ms later and land two-leg or crash. "
+             "Folders named -predicted fly `--flip-timing predicted` (sim/README.md, \"Trigger\"): the flight "
+             "controller extrapolates each result's tau from its known age (the budget without the tick) and starts "
+             "the flip when tau reaches tau_cr, instead of a latency after the first frame below it. The true tau "
+             "at the flip then spreads by 0.6 ms (truth), 1.9 ms (centred), 2.5 ms (refine3) and 4.1 ms (thesis), "
+             "the frame period's quantisation and the compute's spread gone, and the learned policies land "
+             "four-leg in 99 % (truth), 92 % (centred, IMU corrected), 90 % (refine3, IMU ignored; 95 % CI "
+             "83-95 %) and 68 % (thesis, IMU ignored; 58-76 %) of the same 100 flights: refine3 beats the thesis "
+             "estimator by a margin outside both intervals.",
     "conditions": "The thesis evaluated only 3 m/s at 90° with the camera, and names φ < 90° as what keeps the method "
                   "to near-vertical approaches: the body must pitch to fly sideways, which tilts the camera (thesis "
                   "§4.2). Launched from hover, the vehicle here pitches by up to 24° on the way at 30° and still swings "
