@@ -1,12 +1,13 @@
 """The ``tauhil`` command: a thin dispatcher over the packages' ``run`` functions.
 
-The top parser is built here; each subcommand's options are declared in
-tauhil.parsers_sim (the commands that fly and learn) and tauhil.parsers_device (the
-device and the golden vectors), shared ones once in tauhil.options; what each does is in
-tauhil.commands_sim and tauhil.commands_device.  Exit status: 0 done, 1 a check failed (a missed
-accuracy bar, a golden mismatch), 2 bad input or an unreachable device (one line on
-stderr, no traceback), 128 + N when stopped by signal N (130 for Ctrl-C).  Anything
-else is a bug in tauhil: its traceback is shown and the status is 1.
+The top parser is built here; each subcommand (a tauhil.options.Command: its options and
+its help) is declared in tauhil.parsers_sim (the commands that fly and learn) and
+tauhil.parsers_device (the device and the golden vectors), shared options once in
+tauhil.options; what each does is in tauhil.commands_sim and tauhil.commands_device.
+Exit status: 0 done, 1 a check failed (a missed accuracy bar, a golden mismatch), 2 bad
+input or an unreachable device (one line on stderr, no traceback), 128 + N when stopped
+by signal N (130 for Ctrl-C).  Anything else is a bug in tauhil: its traceback is shown
+and the status is 1.
 """
 
 from __future__ import annotations
@@ -39,9 +40,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "MuJoCo simulation, hardware-in-the-loop link and studies.  Run 'tauhil COMMAND --help' "
                     "for each command.")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for add in (sim.add_accuracy, sim.add_fly, sim.add_studies, sim.add_learning, device.add_emulate,
-                device.add_golden, device.add_replay, sim.add_export):
-        add(commands)
+    for command in (sim.accuracy, sim.fly, sim.study, sim.results, sim.learn, sim.evaluate, device.emulate,
+                    device.golden, device.replay, sim.export):
+        command.add_to(commands)
     return parser
 
 

@@ -1,6 +1,7 @@
-"""Options that several ``tauhil`` commands share, declared once, the value types that
-check them, and what the commands share in checking input (UsageError, as_usage) and
-showing progress (progress_bar).
+"""How a ``tauhil`` command is declared (Command, and the ``command`` decorator), the
+options that several commands share, declared once, the value types that check them, and
+what the commands share in checking input (UsageError, as_usage) and showing progress
+(progress_bar).
 
 Options with units carry the unit in their name (``--speed-m-s``, ``--tau-cr-s``), and
 keep a short readable alias (``--speed``, ``--tau-cr``).
@@ -9,9 +10,12 @@ keep a short readable alias (``--speed``, ``--tau-cr``).
 from __future__ import annotations
 
 import argparse
+import inspect
 import math
 import sys
+from collections.abc import Callable
 from contextlib import contextmanager
+from dataclasses import dataclass
 
 
 class UsageError(ValueError):
@@ -36,54 +40,63 @@ def progress_bar(total: int, desc: str, unit: str, quiet: bool):
     return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, disable=quiet)
 
 
-def positive_int(text: str) -> int:
-    """An integer >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return value
+@dataclass(frozen=True)
+class Command:
+    """A ``tauhil`` command: its name, the function that runs it (None for one that only
+    holds actions, as golden does), and the function that declares its options, whose
+    docstring is what ``--help`` says of the command: its one-line help, a blank line,
+    then its description (argparse re-wraps both)."""
+
+    name: str
+    run: Callable[[argparse.Namespace], int] | None
+    options: Callable[[argparse.ArgumentParser], None]
+
+    def texts(self) -> tuple[str | None, str | None]:
+        """The help and the description, each one line, from the options' docstring."""
+        summary, _, description = inspect.cleandoc(self.options.__doc__ or "").partition("\n\n")
+        return summary.replace("\n", " ") or None, description.replace("\n", " ") or None
+
+    def add_to(self, commands) -> argparse.ArgumentParser:
+        """Declare the command among ``commands`` (an argparse subparsers action)."""
+        summary, description = self.texts()
+        parser = commands.add_parser(self.name, help=summary, description=description)
+        self.options(parser)
+        if self.run is not None:
+            parser.set_defaults(func=self.run)
+        return parser
 
 
-def seed(text: str) -> int:
-    """An integer seed in [0, 2^63)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer seed in [0, 2^63), got {text!r}") from None
-    if not 0 <= value < 2**63:
-        raise argparse.ArgumentTypeError(f"expected an integer seed in [0, 2^63), got {text!r}")
-    return value
+def command(name: str, run: Callable[[argparse.Namespace], int] | None):
+    """Decorator: the function that declares a command's options (and, in its docstring,
+    says what the command does) becomes that Command."""
+    return lambda options: Command(name, run, options)
 
 
-def finite(low: float = -math.inf, high: float = math.inf, what: str = "a number"):
-    """A float type accepting finite values in [low, high]."""
-    def parse(text: str) -> float:
+def bounded(kind: type, low: float, high: float, what: str):
+    """An argparse type: ``kind(text)`` (int or float), finite and in [low, high]; ``what``
+    names the values it accepts in the message that refuses one."""
+    def parse(text: str):
         try:
-            value = float(text)
+            value = kind(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
-        if not (math.isfinite(value) and low <= value <= high):
+        # an int is finite however large (math.isfinite would overflow converting it)
+        if not ((kind is int or math.isfinite(value)) and low <= value <= high):
             raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
         return value
     return parse
 
 
+def finite(low: float = -math.inf, high: float = math.inf, what: str = "a number"):
+    """A float type accepting finite values in [low, high]."""
+    return bounded(float, low, high, what)
+
+
+positive_int = bounded(int, 1, math.inf, "a positive integer")
+non_negative_int = bounded(int, 0, math.inf, "an integer >= 0")
+seed = bounded(int, 0, 2**63 - 1, "an integer seed in [0, 2^63)")
 probability = finite(0.0, 1.0, "a probability in [0, 1]")
 non_negative = finite(0.0, math.inf, "a finite number >= 0")
-
-
-def non_negative_int(text: str) -> int:
-    """An integer >= 0."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
-    return value
 
 
 def add_seed(parser: argparse.ArgumentParser, what: str = "seed") -> None:
@@ -95,6 +108,11 @@ def add_out(parser: argparse.ArgumentParser, default: str | None, what: str = "r
     """--out DIR."""
     shown = f" (default {default})" if default else ""
     parser.add_argument("--out", default=default, metavar="DIR", help=f"{what}{shown}")
+
+
+def add_run_dir(parser: argparse.ArgumentParser) -> None:
+    """RUN_DIR: a saved flight, for the commands that read one back."""
+    parser.add_argument("run_dir", metavar="RUN_DIR", help="a run folder written with tauhil fly --save-frames")
 
 
 def add_quiet(parser: argparse.ArgumentParser) -> None:
