@@ -55,6 +55,9 @@ MSG_RESULT = 0x20
 MSG_SUMS = 0x21
 MSG_ERROR = 0x7F
 
+# A prefix names the field its constants are values of (ERR_: ERROR's code; CAP_: INFO's
+# capabilities; CONFIG_, FRAME_HAS_, RESULT_: CONFIG's, FRAME's imu_flags and RESULT's
+# flags): hil.protocol gathers each prefix into a class, so no other constant may start so.
 ERR_MALFORMED = 1
 ERR_VERSION = 2
 ERR_BAD_CONFIG = 3

@@ -30,61 +30,19 @@ SCHEME_CODES = {"thesis": L.SCHEME_THESIS, "centered": L.SCHEME_CENTERED}
 SCHEME_NAMES = {v: k for k, v in SCHEME_CODES.items()}
 
 
-class ErrorCode:
-    """ERROR's code field."""
-
-    MALFORMED = L.ERR_MALFORMED
-    VERSION = L.ERR_VERSION
-    BAD_CONFIG = L.ERR_BAD_CONFIG
-    TOO_LARGE = L.ERR_TOO_LARGE
-    CRC = L.ERR_CRC
-    NOT_CONFIGURED = L.ERR_NOT_CONFIGURED
-    BUSY = L.ERR_BUSY
-    UNKNOWN_TYPE = L.ERR_UNKNOWN_TYPE
-    SHAPE = L.ERR_SHAPE
-    CORRUPT = L.ERR_CORRUPT
-    NO_FRAME = L.ERR_NO_FRAME
+def named_constants(name: str, prefix: str, doc: str, **more: int) -> type:
+    """A namespace class of hil.limits' constants whose names start with ``prefix``, each
+    under its name without it (``ERR_BUSY`` is ``ErrorCode.BUSY``), and ``more``."""
+    members = {key[len(prefix):]: value for key, value in L.constants().items() if key.startswith(prefix)}
+    return type(name, (), {"__doc__": doc, "__module__": __name__, **members, **more})
 
 
-class Capability:
-    """INFO's capability bits."""
-
-    THESIS = L.CAP_THESIS
-    CENTERED = L.CAP_CENTERED
-    REFINE = L.CAP_REFINE
-    SUMS = L.CAP_SUMS
-    CRTP_RESULTS = L.CAP_CRTP_RESULTS
-    TIMING_MODEL = L.CAP_TIMING_MODEL
-    COUNTS_INSTRUCTIONS = L.CAP_COUNTS_INSTRUCTIONS
-    DEROTATE = L.CAP_DEROTATE
-    TILTED_PLANE = L.CAP_TILTED_PLANE
-    IMU = DEROTATE | TILTED_PLANE  # both: the IMU path of CONFIG flags 2 and 3
-
-
-class ResultFlag:
-    """RESULT's flag bits."""
-
-    VALID = L.RESULT_VALID
-    NO_PREVIOUS = L.RESULT_NO_PREVIOUS
-    FILTERED_VALID = L.RESULT_FILTERED_VALID
-    FRESH = L.RESULT_FRESH
-    COMPUTE_INSTRUCTIONS = L.RESULT_COMPUTE_INSTRUCTIONS
-
-
-class ConfigFlag:
-    """CONFIG's flag bits."""
-
-    REPORT_SUMS = L.CONFIG_REPORT_SUMS
-    RESULTS_OVER_CRTP = L.CONFIG_RESULTS_OVER_CRTP
-    DEROTATE = L.CONFIG_DEROTATE
-    TILTED_PLANE = L.CONFIG_TILTED_PLANE
-
-
-class ImuFlag:
-    """FRAME's imu_flags bits."""
-
-    GYRO = L.FRAME_HAS_GYRO
-    NORMAL = L.FRAME_HAS_NORMAL
+ErrorCode = named_constants("ErrorCode", "ERR_", "ERROR's code field.")
+# IMU is both bits: the IMU path of CONFIG flags 2 and 3
+Capability = named_constants("Capability", "CAP_", "INFO's capability bits.", IMU=L.CAP_DEROTATE | L.CAP_TILTED_PLANE)
+ResultFlag = named_constants("ResultFlag", "RESULT_", "RESULT's flag bits.")
+ConfigFlag = named_constants("ConfigFlag", "CONFIG_", "CONFIG's flag bits.")
+ImuFlag = named_constants("ImuFlag", "FRAME_HAS_", "FRAME's imu_flags bits.")
 
 
 def crc16(data: bytes) -> int:
