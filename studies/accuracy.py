@@ -36,16 +36,11 @@ tau < 1 s at 25 FPS, 20° of camera tilt and 2 rad/s of body rate, with noise (i
 
 
 @dataclass(frozen=True)
-class Conditions:
-    """The analytic approach of ``tauhil accuracy``."""
-    period_m: float = 0.25
-    vz_m_s: float = 3.0
+class Conditions(turning.Approach):
+    """The analytic approach of ``tauhil accuracy``, the sideways speed of its second
+    flight, and the pixels' supersampling."""
     vx_lateral_m_s: float = 1.0
-    depth_start_m: float = 2.0
-    depth_end_m: float = 0.1
-    noise_sigma: float = 0.005
     supersample: int = 4
-    seed: int = 0
 
 
 @dataclass(frozen=True)

@@ -25,18 +25,26 @@ CORRECTIONS = ("uncorrected", "corrected")
 
 
 @dataclass(frozen=True)
-class Turning:
-    """The approach and the camera's turn (module docstring)."""
+class Approach:
+    """``tauhil accuracy``'s analytic approach, which these turning cameras fly too: the sine
+    ceiling's period, a vertical climb from ``depth_start_m`` to ``depth_end_m``, the
+    sensor's noise (a fraction of full scale) and its seed."""
 
-    tilt_deg: float = 20.0
-    rate_rad_s: float = 2.0
-    fps: int = 25
     period_m: float = 0.25
     vz_m_s: float = 3.0
     depth_start_m: float = 2.0
     depth_end_m: float = 0.1
     noise_sigma: float = 0.005
     seed: int = 0
+
+
+@dataclass(frozen=True)
+class Turning(Approach):
+    """The approach and the camera's turn (module docstring)."""
+
+    tilt_deg: float = 20.0
+    rate_rad_s: float = 2.0
+    fps: int = 25
 
 
 def pairs(turning: Turning):
