@@ -20,6 +20,7 @@ import numpy as np
 from reference import Camera
 from sim import params as P
 from sim.camera import SENSOR_MODEL
+from sim.checks import check_choice
 from sim.control import LaunchProfile
 from sim.imu import Imu
 from sim.latency import Latency
@@ -64,8 +65,7 @@ class FlightConfig:
             raise ValueError(f"flight angle must be in (0, 90] degrees, got {self.angle_deg!r}")
         if self.start not in ("tau0", "d0"):
             raise ValueError(f"start must be tau0 or d0, got {self.start!r}")
-        if self.launch not in LAUNCHES:
-            raise ValueError(f"launch must be one of {', '.join(LAUNCHES)}, got {self.launch!r}")
+        check_choice("launch", self.launch, LAUNCHES)
         if self.start == "d0" and not 0 < self.d0_m <= MAX_DEPTH_M:
             raise ValueError(f"d0 must be in (0, {MAX_DEPTH_M:g}] m, got {self.d0_m!r}")
         if not (self.tau_cr_s >= 0 and self.my_n_mm >= 0):

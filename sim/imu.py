@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.checks import check_numbers
+
 IMU_STREAM = 4
 GYRO_FLAG, NORMAL_FLAG = 1, 2  # FRAME's imu_flags bits (docs/PROTOCOL.md §2; hil.protocol.ImuFlag)
 
@@ -39,10 +41,8 @@ class Imu:
     rate_hz: float = 1000.0
 
     def __post_init__(self) -> None:
-        for name in ("gyro_noise_density", "gyro_bias_sigma", "tilt_bias_sigma", "tilt_noise_sigma"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and 0 <= value <= 1.0):
-                raise ValueError(f"imu {name} must be in [0, 1], got {value!r}")
+        names = ("gyro_noise_density", "gyro_bias_sigma", "tilt_bias_sigma", "tilt_noise_sigma")
+        check_numbers(self, "imu", dict.fromkeys(names, 1.0), "in [0, 1]")
 
     @classmethod
     def ideal(cls) -> "Imu":

@@ -29,6 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.checks import check_choice, check_numbers
+
 LATENCY_STREAM = 2
 MODES = ("budget", "fixed", "measured", "none")
 HANDOFF_S = 0.5e-3
@@ -63,12 +65,9 @@ class Latency:
     tick_s: float = CONTROL_TICK_S
 
     def __post_init__(self) -> None:
-        if self.mode not in MODES:
-            raise ValueError(f"latency mode must be one of {', '.join(MODES)}, got {self.mode!r}")
-        for name in ("mean_s", "jitter_s", "handoff_s", "delivery_s", "tick_s"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and 0 <= value <= 1.0):
-                raise ValueError(f"latency {name} must be in [0, 1] s, got {value!r}")
+        check_choice("latency mode", self.mode, MODES)
+        check_numbers(self, "latency", dict.fromkeys(("mean_s", "jitter_s", "handoff_s", "delivery_s", "tick_s"), 1.0),
+                      "in [0, 1] s")
         if self.mode == "fixed" and self.jitter_s > self.mean_s:
             raise ValueError(f"latency jitter ({self.jitter_s * 1e3:g} ms) must not exceed the mean "
                              f"({self.mean_s * 1e3:g} ms)")

@@ -24,6 +24,7 @@ import numpy as np
 
 from reference import Camera
 from sim import params as P
+from sim.checks import check_choice
 
 TEXTURE_TEXELS = 1024
 CHASE_CAMERA = "chase"
@@ -170,8 +171,7 @@ def chase_camera() -> str:
 
 def mjcf(pattern: CeilingPattern, ceiling_m: float, fovy_deg: float, gear: str = "compliant") -> str:
     """The scene's MJCF text (see the module docstring)."""
-    if gear not in GEARS:
-        raise ValueError(f"gear must be one of {', '.join(GEARS)}, got {gear!r}")
+    check_choice("gear", gear, GEARS)
     mass, centre, inertia = body_inertia(gear)
     rotors, legs, equalities, actuators = [], [], [], []
     for i, (sx, sy) in enumerate(((1, 1), (-1, 1), (-1, -1), (1, -1))):

@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from sim.checks import check_choice, check_numbers
 from sim.model import GEARS
 
 PAD_CATCH_MIN_N = 0.05
@@ -41,12 +42,9 @@ class Physics:
     crash: bool = True
 
     def __post_init__(self) -> None:
-        if self.gear not in GEARS:
-            raise ValueError(f"gear must be one of {', '.join(GEARS)}, got {self.gear!r}")
-        for name in ("catch_min_n", "catch_max_slip_m_s", "hold_max_n"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and value >= 0 and not math.isnan(value)):
-                raise ValueError(f"physics {name} must be a number >= 0 (inf for no limit), got {value!r}")
+        check_choice("gear", self.gear, GEARS)
+        check_numbers(self, "physics", dict.fromkeys(("catch_min_n", "catch_max_slip_m_s", "hold_max_n"), math.inf),
+                      "a number >= 0 (inf for no limit)", finite=False)
 
     @classmethod
     def idealised(cls) -> "Physics":

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from reference.scene import FULL_SCALE_LEVELS
+from sim.checks import check_numbers
 
 SENSOR_STREAM = 3  # the flicker phase and the per-frame gain: seed entropy [seed, SENSOR_STREAM]
 
@@ -56,12 +57,9 @@ class Sensor:
     electrons_full_scale: float = 20_000.0
 
     def __post_init__(self) -> None:
-        for name, high in (("exposure_s", 0.1), ("row_time_s", 1e-3), ("subframe_s", 0.1), ("max_subframe_s", 0.1),
-                           ("subframe_motion_px", 100.0), ("gain_sigma", 0.2), ("flicker_hz", 1e4),
-                           ("flicker_depth", 1.0), ("electrons_full_scale", 1e9)):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and 0 <= value <= high):
-                raise ValueError(f"sensor {name} must be in [0, {high:g}], got {value!r}")
+        check_numbers(self, "sensor", {"exposure_s": 0.1, "row_time_s": 1e-3, "subframe_s": 0.1, "max_subframe_s": 0.1,
+                                       "subframe_motion_px": 100.0, "gain_sigma": 0.2, "flicker_hz": 1e4,
+                                       "flicker_depth": 1.0, "electrons_full_scale": 1e9})
         if self.blur and self.exposure_s <= 0:
             raise ValueError("motion blur needs an exposure > 0 s")
         if self.renders_over_time and self.subframe_s <= 0:

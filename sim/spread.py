@@ -27,6 +27,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from sim.checks import check_numbers
+
 SPREAD_STREAM = 1
 """The flight's seed and this number seed the start's generator (numpy SeedSequence entropy
 [seed, SPREAD_STREAM]); the camera's noise keeps the seed alone."""
@@ -44,10 +46,8 @@ class Spread:
     rate_sigma_rad_s: float = 0.2
 
     def __post_init__(self) -> None:
-        for name in ("speed_rel_sigma", "direction_sigma_deg", "attitude_sigma_deg", "rate_sigma_rad_s"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise ValueError(f"spread {name} must be a finite number >= 0, got {value!r}")
+        names = ("speed_rel_sigma", "direction_sigma_deg", "attitude_sigma_deg", "rate_sigma_rad_s")
+        check_numbers(self, "spread", dict.fromkeys(names, math.inf), "a finite number >= 0")
         if self.speed_rel_sigma >= 0.3:
             raise ValueError(f"spread speed_rel_sigma must be below 0.3, got {self.speed_rel_sigma!r}")
 
