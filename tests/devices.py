@@ -21,37 +21,31 @@ from hil.emulator_process import EmulatorProcess
 
 
 @contextmanager
-def python_emulator():
-    """The Python emulator in its own process: yields its tcp:// URL."""
-    process = EmulatorProcess()
+def running(process: EmulatorProcess):
+    """Yields the URL of a device in its own process, and stops the process after."""
     try:
         yield process.url()
     finally:
         process.stop()
 
 
-@contextmanager
+def python_emulator():
+    """The Python emulator in its own process: yields its tcp:// URL."""
+    return running(EmulatorProcess())
+
+
 def c_firmware():
     """The C firmware's host build (firmware/host/) in its own process: yields its tcp:// URL."""
     from hil import native_device
 
-    device = native_device.NativeDevice()
-    try:
-        yield device.url()
-    finally:
-        device.stop()
+    return running(native_device.NativeDevice())
 
 
-@contextmanager
 def c_firmware_on_a_pty():
     """The C firmware's host build on a pty (firmware/host/pty_main.c): yields its serial:// URL."""
     from hil import native_device
 
-    device = native_device.NativePtyDevice()
-    try:
-        yield device.url()
-    finally:
-        device.stop()
+    return running(native_device.NativePtyDevice())
 
 
 @contextmanager
