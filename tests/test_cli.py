@@ -7,9 +7,9 @@ import sys
 
 import pytest
 
+from tests.command_line import assert_one_line_error, tauhil
 
-def tauhil(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "tauhil", *args], capture_output=True, text=True, timeout=600)
+ACCURACY_TIMEOUT_S = 600  # the accuracy table flies three approaches per estimator: minutes on a shared machine
 
 
 @pytest.mark.parametrize("args", [[], ["accuracy"], ["fly"], ["emulate"], ["learn"], ["evaluate"], ["study"],
@@ -29,16 +29,12 @@ def test_help_explains_each_command(args):
     (["golden", "check", "--golden-dir", "/nonexistent"], "has no cases.toml"),
 ])
 def test_bad_input_is_one_line_and_nonzero(args, phrase):
-    result = tauhil(*args)
-    assert result.returncode == 2
-    assert phrase in result.stderr
-    assert len(result.stderr.strip().splitlines()) == 1
-    assert "Traceback" not in result.stderr
+    assert_one_line_error(tauhil(*args), phrase)
 
 
 def test_accuracy_prints_table_and_bars(tmp_path):
     result = tauhil("accuracy", "--fps", "100", "--estimator", "thesis", "refine3", "--quiet",
-                    "--out", str(tmp_path))
+                    "--out", str(tmp_path), timeout=ACCURACY_TIMEOUT_S)
     assert result.returncode == 0, result.stderr
     lines = result.stdout.splitlines()
     assert lines[0].startswith("| FPS | estimator | max abs tau err [s]")

@@ -15,10 +15,7 @@ import pytest
 
 from studies import fly
 from studies.flight_log import CSV_COLUMNS
-
-
-def tauhil(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "tauhil", *args], capture_output=True, text=True, timeout=timeout)
+from tests.command_line import assert_one_line_error, tauhil
 
 
 def test_a_default_flight_config_is_the_flight_tauhil_fly_flies_by_default():
@@ -77,9 +74,8 @@ def test_fly_through_a_faulty_emulator_and_saving_frames(tmp_path):
     (["--view"], "display"),
 ])
 def test_bad_input_is_one_line(args, phrase, tmp_path):
-    result = tauhil("fly", "--out", str(tmp_path), *args)  # no --quiet: no progress bar before the error either
-    assert result.returncode == 2
-    assert phrase in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    # no --quiet: no progress bar before the error either
+    assert_one_line_error(tauhil("fly", "--out", str(tmp_path), *args), phrase)
 
 
 def test_device_protocol_mismatch_is_reported(tmp_path):

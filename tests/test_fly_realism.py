@@ -4,16 +4,12 @@ simulator; their effect in summary.json; and one-line errors for bad values."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import pytest
 
+from tests.command_line import assert_one_line_error, tauhil
+
 SENSOR_LAG_S = 0.007  # the HM01B0 default: half the 4 ms exposure and half the 10 ms readout
-
-
-def tauhil(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "tauhil", *args], capture_output=True, text=True, timeout=timeout)
 
 
 def flown(tmp_path, *args: str) -> dict:
@@ -58,6 +54,4 @@ def test_a_launch_from_hover_and_an_ideal_camera(tmp_path):
     (["--camera-off", "lens"], "invalid choice"),
 ])
 def test_bad_realism_options_are_one_line(args, phrase, tmp_path):
-    result = tauhil("fly", "--out", str(tmp_path), *args)
-    assert result.returncode == 2
-    assert phrase in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert_one_line_error(tauhil("fly", "--out", str(tmp_path), *args), phrase)

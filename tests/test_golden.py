@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,13 +13,10 @@ from golden import commands
 from golden.cases import load_cases
 from golden.compare import EXACT, Tolerance, compare_array
 from hil import protocol as p
+from tests.command_line import tauhil
 
 GOLDEN = commands.GOLDEN_DIR
 SIZE_LIMIT_BYTES = 5 * 1024 * 1024
-
-
-def tauhil(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "tauhil", *args], capture_output=True, text=True, timeout=300)
 
 
 @pytest.fixture

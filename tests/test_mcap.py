@@ -25,6 +25,7 @@ from mcap.reader import make_reader
 from studies import fly
 from studies.export import export_mcap
 from studies.mcap_log import link_events
+from tests.command_line import assert_one_line_error, tauhil
 
 SCHEMAS = {"/camera/image": "foxglove.RawImage", "/camera/calibration": "foxglove.CameraCalibration",
            "/tf": "foxglove.FrameTransform", "/vehicle/pose": "foxglove.PoseInFrame", "/tau/truth": "tauhil.Truth",
@@ -172,10 +173,7 @@ def test_export_explains_itself():
 ])
 def test_export_of_a_folder_that_is_not_a_run_is_one_line(make, args, phrase, tmp_path):
     make(tmp_path)
-    result = subprocess.run([sys.executable, "-m", "tauhil", "export", str(tmp_path), *args], capture_output=True,
-                            text=True, timeout=120, cwd=tmp_path)
-    assert result.returncode == 2
-    assert phrase in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert_one_line_error(tauhil("export", str(tmp_path), *args, timeout=120, cwd=tmp_path), phrase)
 
 
 ROS2_TYPES = {"/camera/image": "sensor_msgs/msg/Image", "/camera/camera_info": "sensor_msgs/msg/CameraInfo",

@@ -23,6 +23,7 @@ from studies.export import flight_config, load_run
 from studies.rollout import RolloutSpec, rollout
 from studies.video import PANEL_PX, STRIP_PX, VIDEO_RATE_FPS, ChaseView, hold_frames, upscale
 from studies.video_flight import rollout_video
+from tests.command_line import assert_one_line_error, tauhil
 
 # H.264 at CRF 20 (yuv420p) changes a grey level by 2.3-2.6 on average over the onboard
 # panel of these frames, and by 3.6-5.5 over the vehicle in the chase view.
@@ -132,10 +133,7 @@ def test_evaluate_video_first_writes_the_first_flights(tmp_path):
     (["evaluate", "--tau-cr", "0.2", "--my", "5", "--video-first", "-1"], "expected an integer >= 0"),
 ])
 def test_bad_video_options_are_one_line(args, phrase, tmp_path):
-    result = subprocess.run([sys.executable, "-m", "tauhil", *args, "--out", str(tmp_path)], capture_output=True,
-                            text=True, timeout=120, cwd=tmp_path)
-    assert result.returncode == 2, result.stderr
-    assert phrase in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert_one_line_error(tauhil(*args, "--out", str(tmp_path), timeout=120, cwd=tmp_path), phrase)
 
 
 def test_an_interrupted_flight_still_gets_its_video_and_log(tmp_path):
