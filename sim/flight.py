@@ -35,7 +35,7 @@ from sim.config import MAX_SPEED_M_S, FlightConfig  # noqa: F401  (re-exported: 
 from sim.exposure import Exposure, image_motion_px_s
 from sim.imu import ImuReading, ImuSimulator
 from sim.latency import LATENCY_STREAM, TauReading
-from sim.vehicle import Flight, FlightResult  # noqa: F401  (FlightResult re-exported)
+from sim.vehicle import Flight, FlightResult, SavedState  # noqa: F401  (FlightResult re-exported)
 
 TRIGGER_MIN_VZ_M_S = 0.5
 
@@ -145,7 +145,7 @@ class FrameLoop:
         self.k += 1
         return not flight.decided
 
-    def restore(self, saved) -> None:
+    def restore(self, saved: SavedState) -> None:
         """Back to the saved state, with the sub-frames rendered beyond it forgotten."""
         self.flight.restore(saved)
         if self.exposure is not None:

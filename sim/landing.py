@@ -79,6 +79,19 @@ class Outcome:
         return replace(self, pad_times_s=list(self.pad_times_s), catch_slips_m_s=list(self.catch_slips_m_s))
 
 
+@dataclass(frozen=True)
+class PerchingState:
+    """What Perching.save() keeps for restore(): which pads are caught, when each caught
+    [s], each caught pad's low-passed pull [N], the outcome so far, and the pads'
+    equality data (their anchors)."""
+
+    stuck: tuple[bool, ...]
+    catch_times: tuple[float, ...]
+    pull_n: tuple[float, ...]
+    outcome: Outcome
+    eq_data: np.ndarray
+
+
 class Perching:
     """Watches contacts each step, catches and releases pads, and keeps the outcome."""
 
@@ -191,17 +204,16 @@ class Perching:
         held = [t for t, s in zip(self.catch_times, self.stuck) if s]
         self.outcome.hold_s = max(held) if held else math.nan
 
-    def save(self) -> tuple:
+    def save(self) -> PerchingState:
         """What update() changes: restore() puts it back (sim.flight steps ahead with it)."""
-        return (list(self.stuck), list(self.catch_times), list(self.pull_n), self.outcome.copy(),
-                self.model.eq_data[self.equalities].copy())
+        return PerchingState(tuple(self.stuck), tuple(self.catch_times), tuple(self.pull_n), self.outcome.copy(),
+                             self.model.eq_data[self.equalities].copy())
 
-    def restore(self, saved: tuple) -> None:
+    def restore(self, saved: PerchingState) -> None:
         """Put back what save() kept."""
-        stuck, catch_times, pull_n, outcome, eq_data = saved
-        self.stuck, self.catch_times, self.pull_n = list(stuck), list(catch_times), list(pull_n)
-        vars(self.outcome).update(vars(outcome.copy()))  # in place: the flight's result holds it
-        self.model.eq_data[self.equalities] = eq_data
+        self.stuck, self.catch_times, self.pull_n = list(saved.stuck), list(saved.catch_times), list(saved.pull_n)
+        vars(self.outcome).update(vars(saved.outcome.copy()))  # in place: the flight's result holds it
+        self.model.eq_data[self.equalities] = saved.eq_data
 
     def stick(self, i: int, t_s: float) -> None:
         """Catch pad i: switch its equality on, anchored flush with the ceiling."""

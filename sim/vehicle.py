@@ -25,7 +25,7 @@ from sim.config import FlightConfig
 from sim.control import CONTROL_SUBSTEPS, LaunchProfile, Motors, flip_moment, rotor_drag_n, rotor_thrusts, \
     velocity_control
 from sim.exposure import FrameClock, Recorder
-from sim.landing import Outcome, Perching
+from sim.landing import Outcome, Perching, PerchingState
 from sim.model import build
 from sim.spread import StartState, draw_start, quat_from_roll_pitch
 
@@ -82,7 +82,7 @@ class SavedState:
     min_clearance_m: float
     velocity_wanted: np.ndarray
     force_ff: tuple[float, float, float]
-    perching: tuple
+    perching: PerchingState
 
 
 class Flight:
