@@ -5,7 +5,7 @@ hil.limits.  Every message is ``<BB type, version>``, its fields, then a CRC-16 
 everything before it; integers and float32 are little-endian.  No I/O here: encode a
 message to bytes, decode bytes to a message or a DecodeError.
 
-This module is longer than most (about 400 lines) because it is the protocol's one
+This module is longer than most (about 370 lines) because it is the protocol's one
 table: each message class is its wire layout, and splitting them would scatter it.
 """
 
