@@ -91,65 +91,48 @@ void tauhil_row_gradients(const uint8_t *const a[3], const uint8_t *const *b, co
 
 /* -- sums ------------------------------------------------------------------------ */
 
-/* One row's sums with dI = curr - prev in grey levels: xx, xy, yy, xt, yt in int32. */
-static void accumulate_grey(const int16_t *gx, const int16_t *gy, const uint8_t *curr, const uint8_t *prev,
-                            const tauhil_axis *cols, int32_t x2, int32_t y2, int64_t sums[TAUHIL_N_SUMS])
+/* dI at column c: curr - prev in grey levels, or, with q8, curr_q8 - prev_q8 in Q8. */
+static inline int32_t delta(const tauhil_row_inputs *in, int q8, int c)
 {
-    const int step = cols->step, count = cols->count;
-    const int32_t x2_step = 2 * step;
-    const uint8_t *cp = curr + cols->first, *pp = prev + cols->first;
-    int32_t xx = 0, xy = 0, yy = 0, xt = 0, yt = 0;
-    int64_t xg = 0, yg = 0, gg = 0, gt = 0;
-    int j;
-    for (j = 0; j < count; j++) {
-        const int32_t u = gx[j], v = gy[j], t = (int32_t)*cp - (int32_t)*pp;
-        const int32_t w = x2 * u + y2 * v;
-        cp += step;
-        pp += step;
-        x2 += x2_step;
-        xx += u * u;
-        xy += u * v;
-        yy += v * v;
-        xt += u * t;
-        yt += v * t;
-        xg += (int64_t)u * w;
-        yg += (int64_t)v * w;
-        gg += (int64_t)w * w;
-        gt += (int64_t)w * t;
-    }
-    sums[0] += xx; sums[1] += xy; sums[2] += xg; sums[3] += yy; sums[4] += yg; sums[5] += gg;
-    sums[6] += xt; sums[7] += yt; sums[8] += gt;
+    return q8 ? (int32_t)in->curr_q8[c] - (int32_t)in->prev_q8[c] : (int32_t)in->curr[c] - (int32_t)in->prev[c];
 }
 
-/* One row's sums with dI = smoothed curr - warped prev in Q8: only xx, xy, yy in int32. */
-static void accumulate_q8(const int16_t *gx, const int16_t *gy, const uint16_t *curr, const uint16_t *warped,
-                          const tauhil_axis *cols, int32_t x2, int32_t y2, int64_t sums[TAUHIL_N_SUMS])
+/* One row's nine sums, dI = curr - prev in grey levels or, with q8, curr_q8 - prev_q8 in
+ * Q8.  In grey levels the row sums of gx dI and gy dI fit int32 (kernel.h's bounds), as
+ * gx², gx gy and gy² do; in Q8 they reach 4.3e10 and take int64.  Both calls pass q8 as a
+ * constant and the function is inlined into each, so each has a loop of its own widths
+ * and no test per sample. */
+static inline void accumulate(const int16_t *gx, const int16_t *gy, const tauhil_row_inputs *in, int q8,
+                              const tauhil_axis *cols, int32_t x2, int32_t y2, int64_t sums[TAUHIL_N_SUMS])
 {
     const int step = cols->step, count = cols->count;
     const int32_t x2_step = 2 * step;
-    const uint16_t *cp = curr + cols->first;
-    const uint16_t *wp = warped + cols->first;
-    int32_t xx = 0, xy = 0, yy = 0;
-    int64_t xg = 0, yg = 0, gg = 0, xt = 0, yt = 0, gt = 0;
+    int32_t xx = 0, xy = 0, yy = 0, xt_grey = 0, yt_grey = 0;
+    int64_t xg = 0, yg = 0, gg = 0, gt = 0, xt_q8 = 0, yt_q8 = 0;
     int j;
     for (j = 0; j < count; j++) {
-        const int32_t u = gx[j], v = gy[j], t = (int32_t)*cp - (int32_t)*wp;
+        const int32_t u = gx[j], v = gy[j], t = delta(in, q8, cols->first + j * step);
         const int32_t w = x2 * u + y2 * v;
-        cp += step;
-        wp += step;
         x2 += x2_step;
         xx += u * u;
         xy += u * v;
         yy += v * v;
-        xt += u * t; /* |u t| <= 2,040 · 65,280: an int32 product, an int64 sum */
-        yt += v * t;
+        if (q8) {
+            xt_q8 += u * t; /* |u t| <= 2,040 · 65,280: an int32 product, an int64 sum */
+            yt_q8 += v * t;
+        } else {
+            xt_grey += u * t;
+            yt_grey += v * t;
+        }
         xg += (int64_t)u * w;
         yg += (int64_t)v * w;
         gg += (int64_t)w * w;
         gt += (int64_t)w * t;
     }
     sums[0] += xx; sums[1] += xy; sums[2] += xg; sums[3] += yy; sums[4] += yg; sums[5] += gg;
-    sums[6] += xt; sums[7] += yt; sums[8] += gt;
+    sums[6] += q8 ? xt_q8 : xt_grey;
+    sums[7] += q8 ? yt_q8 : yt_grey;
+    sums[8] += gt;
 }
 
 static void apply_mask(const uint8_t *col_ok, int count, int16_t *gx, int16_t *gy)
@@ -170,8 +153,8 @@ void tauhil_row_sums(const tauhil_kernel *kernel, const tauhil_row_inputs *in, i
     if (in->col_ok)
         apply_mask(in->col_ok, cols->count, gx, gy);
     if (in->prev_q8)
-        accumulate_q8(gx, gy, in->curr_q8, in->prev_q8, cols, x2, y2, sums);
+        accumulate(gx, gy, in, 1, cols, x2, y2, sums);
     else
-        accumulate_grey(gx, gy, in->curr, in->prev, cols, x2, y2, sums);
+        accumulate(gx, gy, in, 0, cols, x2, y2, sums);
 }
 
