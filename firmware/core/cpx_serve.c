@@ -5,14 +5,28 @@
 
 #define CRTP_APP_HEADER ((TAUHIL_CRTP_APP_PORT << 4) | (3 << 2) | TAUHIL_CRTP_APP_CHANNEL)
 
-/* As cpxInitRoute sets a route (version 0, last packet); the core calls no CPX function. */
-static void route(CPXTarget_t source, CPXTarget_t destination, CPXFunction_t function, CPXRouting_t *r)
+void tauhil_cpx_route(CPXTarget_t source, CPXTarget_t destination, CPXFunction_t function, CPXRouting_t *route)
 {
-    r->source = source;
-    r->destination = destination;
-    r->function = function;
-    r->version = CPX_VERSION;
-    r->lastPacket = true;
+    route->source = source;
+    route->destination = destination;
+    route->function = function;
+    route->version = CPX_VERSION;
+    route->lastPacket = true;
+}
+
+void tauhil_put_cpx_header(uint8_t *header, const CPXRouting_t *route)
+{
+    header[0] = (uint8_t)(((route->lastPacket ? 1 : 0) << 6) | ((route->source & 7) << 3) | (route->destination & 7));
+    header[1] = (uint8_t)(((route->version & 3) << 6) | (route->function & 0x3F));
+}
+
+void tauhil_get_cpx_header(const uint8_t *header, CPXRouting_t *route)
+{
+    route->destination = (CPXTarget_t)(header[0] & 7);
+    route->source = (CPXTarget_t)((header[0] >> 3) & 7);
+    route->lastPacket = (header[0] >> 6) & 1;
+    route->function = (CPXFunction_t)(header[1] & 0x3F);
+    route->version = (uint8_t)(header[1] >> 6);
 }
 
 int tauhil_cpx_serve(tauhil_app *app, const CPXPacket_t *in, CPXPacket_t out[TAUHIL_MAX_REPLIES])
@@ -24,7 +38,7 @@ int tauhil_cpx_serve(tauhil_app *app, const CPXPacket_t *in, CPXPacket_t out[TAU
     tauhil_app_handle(app, in->data, in->dataLength, &replies);
     for (i = 0; i < replies.count; i++) {
         const tauhil_reply *reply = &replies.reply[i];
-        route(CPX_T_GAP8, reply->over_crtp ? CPX_T_STM32 : CPX_T_WIFI_HOST, CPX_F_APP, &out[i].route);
+        tauhil_cpx_route(CPX_T_GAP8, reply->over_crtp ? CPX_T_STM32 : CPX_T_WIFI_HOST, CPX_F_APP, &out[i].route);
         for (j = 0; j < reply->length; j++)
             out[i].data[j] = reply->data[j];
         out[i].dataLength = reply->length;
@@ -45,7 +59,7 @@ int tauhil_stm32_forward(const CPXPacket_t *in, CPXPacket_t *out)
     if (in->route.function != CPX_F_APP || in->route.destination != CPX_T_STM32
         || in->dataLength > TAUHIL_CRTP_MAX_PAYLOAD_BYTES)
         return 0;
-    route(CPX_T_STM32, CPX_T_WIFI_HOST, CPX_F_CRTP, &out->route);
+    tauhil_cpx_route(CPX_T_STM32, CPX_T_WIFI_HOST, CPX_F_CRTP, &out->route);
     out->data[0] = CRTP_APP_HEADER;
     for (i = 0; i < in->dataLength; i++)
         out->data[1 + i] = in->data[i];

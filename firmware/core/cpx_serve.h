@@ -22,4 +22,13 @@ int tauhil_wifi_client_notice(const CPXPacket_t *in);
  * not a GAP8-to-STM32 APP packet or would not fit one CRTP packet. */
 int tauhil_stm32_forward(const CPXPacket_t *in, CPXPacket_t *out);
 
+/* A route as cpxInitRoute sets one: version 0, the last packet.  The core calls no CPX
+ * function; the host's and RV32's CPX implementations define cpxInitRoute with this. */
+void tauhil_cpx_route(CPXTarget_t source, CPXTarget_t destination, CPXFunction_t function, CPXRouting_t *route);
+
+/* CPX's 2-byte header on the wire (docs/PROTOCOL.md §1), for the host's and RV32's CPX
+ * framings: byte 0 lastPacket, source and destination, byte 1 version and function. */
+void tauhil_put_cpx_header(uint8_t *header, const CPXRouting_t *route);
+void tauhil_get_cpx_header(const uint8_t *header, CPXRouting_t *route);
+
 #endif /* TAUHIL_CPX_SERVE_H */

@@ -16,15 +16,6 @@
 
 #define W_ONE_Q14 16384
 
-static int finite3(const float v[3])
-{
-    int i;
-    for (i = 0; i < 3; i++)
-        if ((tauhil_f32_bits(v[i]) & 0x7F800000u) == 0x7F800000u)
-            return 0;
-    return 1;
-}
-
 int tauhil_tilt_q30(const float normal[3], float f_px, int64_t *p_q30, int64_t *q_q30)
 {
     const float denominator = (2.0f * normal[2]) * f_px;
@@ -110,7 +101,7 @@ static int shift_constants(tauhil_imu *imu, const float turn[3], int width, int 
     const tauhil_f64 larger = tauhil_f64_compare(wx, wy) >= 0 ? wx : wy;
     tauhil_f64 bound;
     int fits[5];
-    if (!finite3(turn))
+    if (!tauhil_finite3(turn))
         return 0;
     bound = tauhil_f64_add(tauhil_f64_add(tauhil_f64_mul(f, larger),
                                           tauhil_f64_div(tauhil_f64_mul(tauhil_f64_add(wx, wy), corners), f)),
@@ -155,7 +146,7 @@ void tauhil_imu_init(tauhil_imu *imu, const tauhil_kernel *kernel, const tauhil_
         imu->gyro[i] = gyro[i];
         imu->normal[i] = length > 0.0f ? normal[i] / length : normal[i];
     }
-    imu->ok = finite3(imu->gyro) && finite3(imu->normal) && imu->normal[2] > 0.0f
+    imu->ok = tauhil_finite3(imu->gyro) && tauhil_finite3(imu->normal) && imu->normal[2] > 0.0f
               && tauhil_tilt_q30(imu->normal, imu->f_px, &imu->p_q30, &imu->q_q30)
               && corners_inside(imu->p_q30, imu->q_q30, width, height) && turn_allowed(imu->gyro, imu->dt_s)
               && shift_constants(imu, turn, width, height);

@@ -26,6 +26,17 @@
 #include "interval.h"
 #include "kernel.h"
 
+/* Whether the three floats of v are finite (neither infinite nor NaN): a reading's
+ * check in imu.c, and the updated velocity's in imu_estimate.c. */
+static inline int tauhil_finite3(const float v[3])
+{
+    int i;
+    for (i = 0; i < 3; i++)
+        if ((tauhil_f32_bits(v[i]) & 0x7F800000u) == 0x7F800000u)
+            return 0;
+    return 1;
+}
+
 /* The frame's constants from the gyro and normal the estimate uses (a field whose flag
  * is clear: no rotation, or the normal along the optical axis); imu->ok says whether
  * the reading is possible. */

@@ -7,15 +7,6 @@
 #include "imu.h"
 #include "solve.h"
 
-static int finite3(const float v[3])
-{
-    int i;
-    for (i = 0; i < 3; i++)
-        if ((tauhil_f32_bits(v[i]) & 0x7F800000u) == 0x7F800000u)
-            return 0;
-    return 1;
-}
-
 /* v + δu + (dt/n_z) v (n·δu), δu = (-δθx, -δθy, δθz) (hil.kernel_imu.updated). */
 static void update(float v[3], const float residual[3], const tauhil_imu *imu)
 {
@@ -111,7 +102,7 @@ tauhil_status tauhil_imu_estimate(const tauhil_kernel *kernel, const uint8_t *pr
             return TAUHIL_OK;
         update(v, residual, imu);
         scale = 1.0f + v[2] * imu->dt_s;
-        if (!(finite3(v) && scale > TAUHIL_SCALE_MIN && scale < TAUHIL_SCALE_MAX))
+        if (!(tauhil_finite3(v) && scale > TAUHIL_SCALE_MIN && scale < TAUHIL_SCALE_MAX))
             return TAUHIL_OK;
         if (done == kernel->config.refine || (done && largest_move(kernel, residual, imu) <= TAUHIL_STOP_SHIFT_PX)) {
             theta_at(kernel, v, imu, result->theta);

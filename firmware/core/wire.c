@@ -74,16 +74,21 @@ void tauhil_text_add(tauhil_text *text, const char *s)
         text->data[text->length++] = (uint8_t)*s++;
 }
 
-void tauhil_text_add_u64(tauhil_text *text, uint64_t value)
+const char *tauhil_u64_decimal(uint64_t value, char digits[TAUHIL_U64_DECIMAL_BYTES])
 {
-    char digits[21];
-    int i = 20;
+    int i = TAUHIL_U64_DECIMAL_BYTES - 1;
     digits[i] = '\0';
     do {
         digits[--i] = (char)('0' + (int)(value % 10u));
         value /= 10u;
     } while (value && i > 0);
-    tauhil_text_add(text, digits + i);
+    return digits + i;
+}
+
+void tauhil_text_add_u64(tauhil_text *text, uint64_t value)
+{
+    char digits[TAUHIL_U64_DECIMAL_BYTES];
+    tauhil_text_add(text, tauhil_u64_decimal(value, digits));
 }
 
 void tauhil_text_add_i64(tauhil_text *text, int64_t value)

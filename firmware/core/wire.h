@@ -22,6 +22,11 @@ uint16_t tauhil_crc16(uint16_t crc, const uint8_t *data, size_t n);
 /* zlib's CRC-32, continued from crc: start at 0 (as zlib.crc32(data, crc)). */
 uint32_t tauhil_crc32(uint32_t crc, const uint8_t *data, size_t n);
 
+/* A uint64's decimal digits, NUL-terminated, written at the end of `digits`: returns
+ * the first (ERROR's texts here, the RV32 console in firmware/rv32/rv32.c). */
+enum { TAUHIL_U64_DECIMAL_BYTES = 21 }; /* 20 digits and the NUL */
+const char *tauhil_u64_decimal(uint64_t value, char digits[TAUHIL_U64_DECIMAL_BYTES]);
+
 /* Text into a fixed buffer, truncated at its capacity (never NUL-terminated). */
 typedef struct {
     uint8_t *data;

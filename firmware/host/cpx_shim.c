@@ -107,9 +107,7 @@ static size_t frame_tcp(const CPXPacket_t *packet, uint8_t *out)
     const size_t length = 2u + packet->dataLength;
     out[0] = (uint8_t)length;
     out[1] = (uint8_t)(length >> 8);
-    out[2] = (uint8_t)(((packet->route.lastPacket ? 1 : 0) << 6) | ((packet->route.source & 7) << 3)
-                       | (packet->route.destination & 7));
-    out[3] = (uint8_t)(((packet->route.version & 3) << 6) | (packet->route.function & 0x3F));
+    tauhil_put_cpx_header(out + 2, &packet->route);
     memcpy(out + 4, packet->data, packet->dataLength);
     return 2u + length;
 }
@@ -141,9 +139,5 @@ void cpxSendPacketBlocking(const CPXPacket_t *packet)
 void cpxInitRoute(const CPXTarget_t source, const CPXTarget_t destination, const CPXFunction_t function,
                   CPXRouting_t *route)
 {
-    route->source = source;
-    route->destination = destination;
-    route->function = function;
-    route->version = CPX_VERSION;
-    route->lastPacket = true;
+    tauhil_cpx_route(source, destination, function, route);
 }

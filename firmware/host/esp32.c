@@ -19,6 +19,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include "cpx_serve.h"
 #include "protocol.h"
 #include "shim.h"
 
@@ -186,11 +187,7 @@ static int take_packets(int index, double now)
         }
         if (c->in_length - at < 2 + length)
             break;
-        packet.route.destination = (CPXTarget_t)(c->in[at + 2] & 7);
-        packet.route.source = (CPXTarget_t)((c->in[at + 2] >> 3) & 7);
-        packet.route.lastPacket = (c->in[at + 2] >> 6) & 1;
-        packet.route.function = (CPXFunction_t)(c->in[at + 3] & 0x3F);
-        packet.route.version = (uint8_t)(c->in[at + 3] >> 6);
+        tauhil_get_cpx_header(c->in + at + 2, &packet.route);
         packet.dataLength = (uint16_t)(length - 2);
         if (index == 0 && packet.route.destination == CPX_T_GAP8 && shim_queue_enabled(packet.route.function)
             && !shim_queue_has_room(packet.route.function)) {

@@ -102,11 +102,7 @@ static int take_frame(CPXPacket_t *packet, int *got_packet)
         } else {
             ack();
             in_sync = 1;
-            packet->route.destination = (CPXTarget_t)(inbox[2] & 7);
-            packet->route.source = (CPXTarget_t)((inbox[2] >> 3) & 7);
-            packet->route.lastPacket = (inbox[2] >> 6) & 1;
-            packet->route.function = (CPXFunction_t)(inbox[3] & 0x3F);
-            packet->route.version = (uint8_t)(inbox[3] >> 6);
+            tauhil_get_cpx_header(inbox + 2, &packet->route);
             packet->dataLength = (uint16_t)(length - CPX_HEADER_SIZE);
             for (i = 0; i < packet->dataLength; i++)
                 packet->data[i] = inbox[4 + i];
@@ -200,9 +196,7 @@ void cpxSendPacketBlocking(const CPXPacket_t *packet)
     frame = &outbox[(out_head + out_count++) % OUTBOX_PACKETS];
     frame->bytes[0] = UART_START;
     frame->bytes[1] = (uint8_t)(wire->dataLength + CPX_HEADER_SIZE);
-    frame->bytes[2] = (uint8_t)(((wire->route.lastPacket ? 1 : 0) << 6) | ((wire->route.source & 7) << 3)
-                                | (wire->route.destination & 7));
-    frame->bytes[3] = (uint8_t)(((wire->route.version & 3) << 6) | (wire->route.function & 0x3F));
+    tauhil_put_cpx_header(frame->bytes + 2, &wire->route);
     for (i = 0; i < wire->dataLength; i++)
         frame->bytes[4 + i] = wire->data[i];
     for (i = 0; i < 4 + wire->dataLength; i++)
@@ -215,9 +209,5 @@ void cpxSendPacketBlocking(const CPXPacket_t *packet)
 void cpxInitRoute(const CPXTarget_t source, const CPXTarget_t destination, const CPXFunction_t function,
                   CPXRouting_t *route)
 {
-    route->source = source;
-    route->destination = destination;
-    route->function = function;
-    route->version = CPX_VERSION;
-    route->lastPacket = true;
+    tauhil_cpx_route(source, destination, function, route);
 }

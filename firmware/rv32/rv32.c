@@ -4,6 +4,8 @@
  */
 #include "rv32.h"
 
+#include "wire.h"
+
 #define UART_BASE 0x10000000u
 #define UART_RBR 0
 #define UART_THR 0
@@ -128,14 +130,8 @@ void rv32_print(const char *text)
 
 void rv32_print_u64(uint64_t value)
 {
-    char digits[21];
-    int i = 20;
-    digits[i] = '\0';
-    do {
-        digits[--i] = (char)('0' + (int)(value % 10u));
-        value /= 10u;
-    } while (value && i > 0);
-    rv32_print(digits + i);
+    char digits[TAUHIL_U64_DECIMAL_BYTES];
+    rv32_print(tauhil_u64_decimal(value, digits));
 }
 
 static size_t length_of(const char *text)

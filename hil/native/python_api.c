@@ -69,23 +69,14 @@ int tauhil_kernel_sums(int width, int height, const uint8_t *a, const uint8_t *b
     return 0;
 }
 
-/* One estimate; returns a tauhil_status.  config_flags: CONFIG's (bits 2 and 3 count);
- * imu_flags, gyro, normal: FRAME's IMU fields (gyro and normal may be NULL with
- * imu_flags 0).  theta: 3 float32; sums: 9 int64; passes: the refinement passes run. */
-int tauhil_py_estimate(float f_px, int width, int height, int stride, int scheme, int refine, int config_flags,
-                       const uint8_t *prev, const uint8_t *curr, uint64_t dt_us, int imu_flags, const float *gyro,
-                       const float *normal, float theta[3], int64_t sums[TAUHIL_N_SUMS], int *valid, int *passes)
+/* The kernel of these CONFIG fields (config_flags: bits 2 and 3 count): TAUHIL_BAD_ARGUMENT
+ * for a value wider than its CONFIG field, else tauhil_kernel_init's status. */
+static tauhil_status kernel_for(float f_px, int width, int height, int stride, int scheme, int refine, int config_flags,
+                                 tauhil_kernel *kernel)
 {
-    uint64_t scratch[SCRATCH_WORDS];
-    tauhil_imu_input imu;
     tauhil_kernel_config config;
-    tauhil_kernel kernel;
-    tauhil_estimate_result result;
-    tauhil_status status;
-    int k;
     if (width < 0 || width > 0xFFFF || height < 0 || height > 0xFFFF || stride < 0 || stride > 255 || scheme < 0
-        || scheme > 255 || refine < 0 || refine > 255 || !theta || !sums || !valid || !passes
-        || (imu_flags && (!gyro || !normal)))
+        || scheme > 255 || refine < 0 || refine > 255)
         return TAUHIL_BAD_ARGUMENT;
     config.f_px = f_px;
     config.width_px = (uint16_t)width;
@@ -95,7 +86,25 @@ int tauhil_py_estimate(float f_px, int width, int height, int stride, int scheme
     config.refine = (uint8_t)refine;
     config.derotate = (config_flags & TAUHIL_CONFIG_DEROTATE) != 0;
     config.tilted_plane = (config_flags & TAUHIL_CONFIG_TILTED_PLANE) != 0;
-    status = tauhil_kernel_init(&kernel, &config);
+    return tauhil_kernel_init(kernel, &config);
+}
+
+/* One estimate; returns a tauhil_status.  config_flags: CONFIG's (bits 2 and 3 count);
+ * imu_flags, gyro, normal: FRAME's IMU fields (gyro and normal may be NULL with
+ * imu_flags 0).  theta: 3 float32; sums: 9 int64; passes: the refinement passes run. */
+int tauhil_py_estimate(float f_px, int width, int height, int stride, int scheme, int refine, int config_flags,
+                       const uint8_t *prev, const uint8_t *curr, uint64_t dt_us, int imu_flags, const float *gyro,
+                       const float *normal, float theta[3], int64_t sums[TAUHIL_N_SUMS], int *valid, int *passes)
+{
+    uint64_t scratch[SCRATCH_WORDS];
+    tauhil_imu_input imu;
+    tauhil_kernel kernel;
+    tauhil_estimate_result result;
+    tauhil_status status;
+    int k;
+    if (!theta || !sums || !valid || !passes || (imu_flags && (!gyro || !normal)))
+        return TAUHIL_BAD_ARGUMENT;
+    status = kernel_for(f_px, width, height, stride, scheme, refine, config_flags, &kernel);
     if (status != TAUHIL_OK)
         return status;
     imu.flags = (uint8_t)imu_flags;
@@ -198,24 +207,16 @@ int tauhil_py_imu_pass(float f_px, int width, int height, int stride, int scheme
 {
     static tauhil_imu imu; /* too large for some threads' stacks; the tests call from one thread */
     uint64_t scratch[SCRATCH_WORDS];
-    tauhil_kernel_config config;
     tauhil_kernel kernel;
     tauhil_interval interval;
     tauhil_scratch sequential;
     tauhil_pass pass;
     tauhil_status status;
     int k;
-    if (width < 0 || width > 0xFFFF || height < 0 || height > 0xFFFF || stride < 1 || stride > 255 || scheme < 0
-        || scheme > 1 || refine < 0 || refine > 255 || dt_us == 0 || !prev || !curr || !gyro || !normal || !sums || !ok)
+    if (stride < 1 || scheme < 0 || scheme > 1 || dt_us == 0 || !prev || !curr || !gyro || !normal || !sums || !ok)
         return TAUHIL_BAD_ARGUMENT;
-    config.f_px = f_px;
-    config.width_px = (uint16_t)width;
-    config.height_px = (uint16_t)height;
-    config.stride = (uint8_t)stride;
-    config.scheme = (uint8_t)scheme;
-    config.refine = (uint8_t)refine;
-    config.derotate = config.tilted_plane = 1;
-    status = tauhil_kernel_init(&kernel, &config);
+    status = kernel_for(f_px, width, height, stride, scheme, refine, TAUHIL_CONFIG_DEROTATE | TAUHIL_CONFIG_TILTED_PLANE,
+                        &kernel);
     if (status != TAUHIL_OK)
         return status;
     interval = tauhil_interval_from_us(dt_us, f_px);
