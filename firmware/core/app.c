@@ -7,6 +7,20 @@
 #include "interval.h"
 #include "solve.h"
 
+void tauhil_platform_init(tauhil_platform *platform, const char *name, uint64_t *memory, uint32_t max_frame_bytes)
+{
+    static const tauhil_platform none = {0};
+    uint8_t *frames = (uint8_t *)(memory + TAUHIL_KERNEL_SCRATCH_WORDS);
+    *platform = none;
+    platform->kernel_scratch = memory;
+    platform->kernel_scratch_bytes = TAUHIL_KERNEL_SCRATCH_WORDS * sizeof *memory;
+    platform->frames[0] = frames;
+    platform->frames[1] = frames + max_frame_bytes;
+    platform->byte_map = frames + 2 * (size_t)max_frame_bytes;
+    platform->max_frame_bytes = max_frame_bytes;
+    platform->name = name;
+}
+
 void tauhil_app_init(tauhil_app *app, const tauhil_platform *platform)
 {
     int i;

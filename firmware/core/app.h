@@ -76,7 +76,18 @@ typedef struct {
 
 /* The largest kernel scratch any accepted CONFIG needs (8-byte aligned: declare it uint64_t). */
 #define TAUHIL_KERNEL_SCRATCH_BYTES TAUHIL_ESTIMATE_SCRATCH_MAX_BYTES
+#define TAUHIL_KERNEL_SCRATCH_WORDS ((TAUHIL_KERNEL_SCRATCH_BYTES + 7) / 8)
 
+/* The memory a platform gives the application for frames of up to max_frame_bytes, in
+ * 8-byte words: the kernel's scratch, then two frame buffers and their byte map.  A
+ * constant for a constant max_frame_bytes, so that a platform can declare it static. */
+#define TAUHIL_APP_MEMORY_WORDS(max_frame_bytes) \
+    (TAUHIL_KERNEL_SCRATCH_WORDS + (2 * (size_t)(max_frame_bytes) + ((size_t)(max_frame_bytes) + 7) / 8 + 7) / 8)
+
+/* A platform named `name` whose memory is `memory`, TAUHIL_APP_MEMORY_WORDS(max_frame_bytes)
+ * words; the rest is 0 (the sequential runner, no clocks, no capabilities) for the
+ * platform to set before tauhil_app_init.  Every platform lays its memory out so. */
+void tauhil_platform_init(tauhil_platform *platform, const char *name, uint64_t *memory, uint32_t max_frame_bytes);
 void tauhil_app_init(tauhil_app *app, const tauhil_platform *platform);
 void tauhil_app_handle(tauhil_app *app, const uint8_t *payload, size_t length, tauhil_replies *out);
 

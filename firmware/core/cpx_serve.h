@@ -14,6 +14,21 @@
 /* The packets to send in answer to `in` (at most TAUHIL_MAX_REPLIES); returns their number. */
 int tauhil_cpx_serve(tauhil_app *app, const CPXPacket_t *in, CPXPacket_t out[TAUHIL_MAX_REPLIES]);
 
+/* A device's application loop: receive each APP packet for the GAP8 and send its answers,
+ * forever; rx and tx are the platform's storage (3 KB, more than a task's stack should
+ * hold).  Inline, so that only a device's program calls the CPX API: the core's sources
+ * call no CPX function, and the Python extension built from them has no CPX. */
+static inline void tauhil_cpx_serve_forever(tauhil_app *app, CPXPacket_t *rx, CPXPacket_t tx[TAUHIL_MAX_REPLIES])
+{
+    for (;;) {
+        int i, n;
+        cpxReceivePacketBlocking(CPX_F_APP, rx);
+        n = tauhil_cpx_serve(app, rx, tx);
+        for (i = 0; i < n; i++)
+            cpxSendPacketBlocking(&tx[i]);
+    }
+}
+
 /* WIFI_CTRL data "32 01" (a client connected) or "32 00" (it left): 1, 0, or -1 for other data. */
 int tauhil_wifi_client_notice(const CPXPacket_t *in);
 

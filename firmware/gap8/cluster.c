@@ -26,6 +26,22 @@ int tauhil_cluster_init(tauhil_cluster *cluster, struct pi_device *device)
     return cluster->l1 ? 0 : -1;
 }
 
+int tauhil_cluster_start(tauhil_cluster *cluster, struct pi_device *device, tauhil_platform *platform)
+{
+    struct pi_cluster_conf conf;
+    pi_cluster_conf_init(&conf);
+    conf.id = 0;
+    pi_open_from_conf(device, &conf);
+    if (pi_cluster_open(device))
+        return -1;
+    pi_freq_set(PI_FREQ_DOMAIN_CL, TAUHIL_CLUSTER_HZ);
+    if (tauhil_cluster_init(cluster, device))
+        return -1;
+    platform->runner = tauhil_cluster_run_pass_from_fc;
+    platform->runner_context = cluster;
+    return 0;
+}
+
 static uint8_t *core_memory(const cluster_job *job, int core)
 {
     const size_t warp = job->pass.warp ? ALIGN8(sizeof(tauhil_warp)) : 0;

@@ -10,10 +10,11 @@
 #include <stdint.h>
 
 #include "pmsis.h"
-#include "kernel.h"
+#include "app.h"
 
 #define TAUHIL_CLUSTER_CORES 8
 #define TAUHIL_CLUSTER_L1_BYTES (40 * 1024) /* of the 64 KB: the rest holds the cores' stacks */
+#define TAUHIL_CLUSTER_HZ 175000000u /* the cluster's clock, which tauhil_cluster_start sets */
 
 typedef struct {
     struct pi_device *device;
@@ -24,6 +25,11 @@ typedef struct {
 
 /* Take TAUHIL_CLUSTER_L1_BYTES of L1 from the opened cluster `device`; 0 on success. */
 int tauhil_cluster_init(tauhil_cluster *cluster, struct pi_device *device);
+/* Open cluster 0 at TAUHIL_CLUSTER_HZ, take its L1 (tauhil_cluster_init), and make it the
+ * platform's pass runner from the fabric controller: the set-up of the GAP8's firmware,
+ * and of the host's, which runs the same over the PMSIS stubs.  0, or -1 when the
+ * cluster or its L1 cannot be had. */
+int tauhil_cluster_start(tauhil_cluster *cluster, struct pi_device *device, tauhil_platform *platform);
 /* A tauhil_pass_runner for code on the cluster's master core: context is a tauhil_cluster. */
 tauhil_status tauhil_cluster_run_pass(void *context, const tauhil_pass *pass, int64_t sums[TAUHIL_N_SUMS]);
 /* The same for code on the fabric controller: each pass goes to the cluster as a task

@@ -29,11 +29,8 @@
 #define CAPABILITIES (TAUHIL_CAP_THESIS | TAUHIL_CAP_CENTERED | TAUHIL_CAP_REFINE | TAUHIL_CAP_SUMS \
                       | TAUHIL_CAP_CRTP_RESULTS | TAUHIL_CAP_DEROTATE | TAUHIL_CAP_TILTED_PLANE)
 #define FC_HZ 250000000u
-#define CLUSTER_HZ 175000000u
 
-static uint8_t frames[2][TAUHIL_MAX_FRAME_BYTES];
-static uint8_t byte_map[(TAUHIL_MAX_FRAME_BYTES + 7) / 8];
-static uint64_t kernel_scratch[(TAUHIL_KERNEL_SCRATCH_BYTES + 7) / 8];
+static uint64_t memory[TAUHIL_APP_MEMORY_WORDS(TAUHIL_MAX_FRAME_BYTES)];
 static tauhil_app app;
 static tauhil_cluster cluster;
 static struct pi_device cluster_device;
@@ -47,42 +44,17 @@ static uint32_t microseconds(void)
 static void receive_task(void *parameters)
 {
     (void)parameters;
-    for (;;) {
-        int i, n;
-        cpxReceivePacketBlocking(CPX_F_APP, &rx);
-        n = tauhil_cpx_serve(&app, &rx, tx);
-        for (i = 0; i < n; i++)
-            cpxSendPacketBlocking(&tx[i]);
-    }
-}
-
-static int open_cluster(void)
-{
-    struct pi_cluster_conf conf;
-    pi_cluster_conf_init(&conf);
-    conf.id = 0;
-    pi_open_from_conf(&cluster_device, &conf);
-    if (pi_cluster_open(&cluster_device))
-        return -1;
-    pi_freq_set(PI_FREQ_DOMAIN_CL, CLUSTER_HZ);
-    return tauhil_cluster_init(&cluster, &cluster_device);
+    tauhil_cpx_serve_forever(&app, &rx, tx);
 }
 
 static void start(void)
 {
-    tauhil_platform platform = {{0, 0}, 0, 0, 0, 0, 0, 0, 0, "tauhil-gap8", 0, 0, 0};
+    tauhil_platform platform;
     pi_bsp_init();
     pi_freq_set(PI_FREQ_DOMAIN_FC, FC_HZ);
-    if (open_cluster())
+    tauhil_platform_init(&platform, "tauhil-gap8", memory, TAUHIL_MAX_FRAME_BYTES);
+    if (tauhil_cluster_start(&cluster, &cluster_device, &platform))
         pmsis_exit(-1);
-    platform.frames[0] = frames[0];
-    platform.frames[1] = frames[1];
-    platform.byte_map = byte_map;
-    platform.max_frame_bytes = TAUHIL_MAX_FRAME_BYTES;
-    platform.kernel_scratch = kernel_scratch;
-    platform.kernel_scratch_bytes = sizeof kernel_scratch;
-    platform.runner = tauhil_cluster_run_pass_from_fc;
-    platform.runner_context = &cluster;
     platform.capabilities = CAPABILITIES;
     platform.compute_clock = microseconds;
     platform.entropy = microseconds; /* a timer read at the first HELLO */

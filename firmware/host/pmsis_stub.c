@@ -28,6 +28,14 @@ int pi_cluster_open(struct pi_device *device)
 
 void pi_cluster_close(struct pi_device *device) { (void)device; }
 
+/* This machine's clocks are its own: a frequency asked for is taken as set. */
+int pi_freq_set(pi_freq_domain_e domain, uint32_t frequency_hz)
+{
+    (void)domain;
+    (void)frequency_hz;
+    return 0;
+}
+
 struct pi_cluster_task *pi_cluster_task(struct pi_cluster_task *task, void (*entry)(void *), void *arg)
 {
     memset(task, 0, sizeof *task);

@@ -10,8 +10,7 @@
 
 /* A camera pitching at 0.5 rad/s, tilted 20°: the homography passes run. */
 static const float imu_gyro[3] = {0.0f, 0.5f, 0.0f}, imu_normal[3] = {0.0f, 0.34202f, 0.93969f};
-static uint8_t app_frames[2][MAX_FRAME_BYTES], app_map[(MAX_FRAME_BYTES + 7) / 8];
-static uint64_t app_scratch[(TAUHIL_KERNEL_SCRATCH_BYTES + 7) / 8];
+static uint64_t app_memory[TAUHIL_APP_MEMORY_WORDS(MAX_FRAME_BYTES)];
 static tauhil_app app;
 static uint8_t message[1024];
 
@@ -90,14 +89,9 @@ static void handle(size_t length, int *results)
 void bench_measure_app(const uint8_t *header, const uint8_t *frames)
 {
     const int width = u16_at(header + 8), height = u16_at(header + 10), bytes = width * height;
-    tauhil_platform platform = {{0, 0}, 0, 0, 0, 0, 0, 0, 0, "bench", 0, 0, 0};
+    tauhil_platform platform;
     int seq, results = 0;
-    platform.frames[0] = app_frames[0];
-    platform.frames[1] = app_frames[1];
-    platform.byte_map = app_map;
-    platform.max_frame_bytes = MAX_FRAME_BYTES;
-    platform.kernel_scratch = app_scratch;
-    platform.kernel_scratch_bytes = sizeof app_scratch;
+    tauhil_platform_init(&platform, "bench", app_memory, MAX_FRAME_BYTES);
     tauhil_app_init(&app, &platform);
     message[0] = TAUHIL_MSG_HELLO;
     message[1] = TAUHIL_PROTOCOL_VERSION;

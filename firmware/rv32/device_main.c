@@ -18,9 +18,7 @@
                       | TAUHIL_CAP_CRTP_RESULTS | TAUHIL_CAP_COUNTS_INSTRUCTIONS \
                       | TAUHIL_CAP_DEROTATE | TAUHIL_CAP_TILTED_PLANE)
 
-static uint8_t frames[2][TAUHIL_MAX_FRAME_BYTES];
-static uint8_t byte_map[(TAUHIL_MAX_FRAME_BYTES + 7) / 8];
-static uint64_t kernel_scratch[(TAUHIL_KERNEL_SCRATCH_BYTES + 7) / 8];
+static uint64_t memory[TAUHIL_APP_MEMORY_WORDS(TAUHIL_MAX_FRAME_BYTES)];
 static tauhil_app app;
 static CPXPacket_t rx, tx[TAUHIL_MAX_REPLIES];
 
@@ -36,13 +34,8 @@ static uint32_t timer(void)
 
 int main(void)
 {
-    tauhil_platform platform = {{0, 0}, 0, 0, 0, 0, 0, 0, 0, "tauhil-rv32", 0, 0, 0};
-    platform.frames[0] = frames[0];
-    platform.frames[1] = frames[1];
-    platform.byte_map = byte_map;
-    platform.max_frame_bytes = TAUHIL_MAX_FRAME_BYTES;
-    platform.kernel_scratch = kernel_scratch;
-    platform.kernel_scratch_bytes = sizeof kernel_scratch;
+    tauhil_platform platform;
+    tauhil_platform_init(&platform, "tauhil-rv32", memory, TAUHIL_MAX_FRAME_BYTES);
     platform.capabilities = CAPABILITIES;
     platform.compute_clock = instructions;
     platform.compute_counts_instructions = 1;
@@ -50,11 +43,6 @@ int main(void)
     tauhil_app_init(&app, &platform);
     cpxInit();
     cpxEnableFunction(CPX_F_APP);
-    for (;;) {
-        int i, n;
-        cpxReceivePacketBlocking(CPX_F_APP, &rx);
-        n = tauhil_cpx_serve(&app, &rx, tx);
-        for (i = 0; i < n; i++)
-            cpxSendPacketBlocking(&tx[i]);
-    }
+    tauhil_cpx_serve_forever(&app, &rx, tx);
+    return 0; /* not reached: the application serves until QEMU stops */
 }

@@ -133,8 +133,7 @@ int tauhil_py_estimate(float f_px, int width, int height, int stride, int scheme
 
 typedef struct {
     tauhil_app app;
-    uint64_t scratch[(TAUHIL_KERNEL_SCRATCH_BYTES + 7) / 8];
-    uint8_t *memory;
+    uint64_t *memory; /* TAUHIL_APP_MEMORY_WORDS(max_frame_bytes) */
 } py_app;
 
 /* A device application with buffers for max_frame_bytes, whose first session id is
@@ -142,20 +141,15 @@ typedef struct {
 void *tauhil_py_app_new(uint32_t max_frame_bytes, uint32_t first_session, uint16_t capabilities)
 {
     py_app *p = (py_app *)calloc(1, sizeof *p);
-    tauhil_platform platform = {{0, 0}, 0, 0, 0, 0, 0, 0, 0, "tauhil-test", 0, 0, 0};
+    tauhil_platform platform;
     if (!p)
         return NULL;
-    p->memory = (uint8_t *)calloc(1, 2 * (size_t)max_frame_bytes + (max_frame_bytes + 7) / 8 + 1);
+    p->memory = (uint64_t *)calloc(TAUHIL_APP_MEMORY_WORDS(max_frame_bytes), sizeof *p->memory);
     if (!p->memory) {
         free(p);
         return NULL;
     }
-    platform.frames[0] = p->memory;
-    platform.frames[1] = p->memory + max_frame_bytes;
-    platform.byte_map = p->memory + 2 * (size_t)max_frame_bytes;
-    platform.max_frame_bytes = max_frame_bytes;
-    platform.kernel_scratch = p->scratch;
-    platform.kernel_scratch_bytes = sizeof p->scratch;
+    tauhil_platform_init(&platform, "tauhil-test", p->memory, max_frame_bytes);
     platform.capabilities = capabilities;
     tauhil_app_init(&p->app, &platform);
     p->app.ids_started = 1;
@@ -198,6 +192,8 @@ int tauhil_py_app_handle(void *handle, const uint8_t *payload, size_t length, ui
 
 #include "imu.h"
 
+#define IMU_CONFIG_FLAGS (TAUHIL_CONFIG_DEROTATE | TAUHIL_CONFIG_TILTED_PLANE) /* CONFIG flags 2 and 3 */
+
 /* The sums of one IMU pass: the single pass (velocity NULL) or a homography pass at
  * velocity; *ok: whether the frame's IMU reading is possible (the sums are then 0).
  * Returns a tauhil_status. */
@@ -215,8 +211,7 @@ int tauhil_py_imu_pass(float f_px, int width, int height, int stride, int scheme
     int k;
     if (stride < 1 || scheme < 0 || scheme > 1 || dt_us == 0 || !prev || !curr || !gyro || !normal || !sums || !ok)
         return TAUHIL_BAD_ARGUMENT;
-    status = kernel_for(f_px, width, height, stride, scheme, refine, TAUHIL_CONFIG_DEROTATE | TAUHIL_CONFIG_TILTED_PLANE,
-                        &kernel);
+    status = kernel_for(f_px, width, height, stride, scheme, refine, IMU_CONFIG_FLAGS, &kernel);
     if (status != TAUHIL_OK)
         return status;
     interval = tauhil_interval_from_us(dt_us, f_px);

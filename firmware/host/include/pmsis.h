@@ -19,7 +19,7 @@ struct pi_device {
     void *config, *data;
 };
 
-/* -- cluster, team, L1, DMA (implemented) -- */
+/* -- cluster, its clock, team, L1, DMA (implemented) -- */
 struct pi_cluster_conf {
     int id;
 };
@@ -30,6 +30,7 @@ struct pi_cluster_task {
     uint32_t stack_size, slave_stack_size;
     int nb_cores;
 };
+typedef enum { PI_FREQ_DOMAIN_FC = 0, PI_FREQ_DOMAIN_CL = 1 } pi_freq_domain_e;
 typedef enum { PI_CL_DMA_DIR_LOC2EXT = 0, PI_CL_DMA_DIR_EXT2LOC = 1 } pi_cl_dma_dir_e;
 typedef struct {
     int id;
@@ -39,6 +40,7 @@ void pi_cluster_conf_init(struct pi_cluster_conf *conf);
 void pi_open_from_conf(struct pi_device *device, void *conf);
 int pi_cluster_open(struct pi_device *device);
 void pi_cluster_close(struct pi_device *device);
+int pi_freq_set(pi_freq_domain_e domain, uint32_t frequency_hz);
 struct pi_cluster_task *pi_cluster_task(struct pi_cluster_task *task, void (*entry)(void *), void *arg);
 int pi_cluster_send_task_to_cl(struct pi_device *device, struct pi_cluster_task *task);
 void pi_cl_team_fork(int nb_cores, void (*entry)(void *), void *arg);
@@ -50,7 +52,6 @@ void pi_cl_dma_cmd(uintptr_t ext, uintptr_t loc, uint32_t size, pi_cl_dma_dir_e 
 void pi_cl_dma_cmd_wait(pi_cl_dma_cmd_t *cmd);
 
 /* -- the fabric controller and FreeRTOS (declared only) -- */
-typedef enum { PI_FREQ_DOMAIN_FC = 0, PI_FREQ_DOMAIN_CL = 1 } pi_freq_domain_e;
 typedef long BaseType_t;
 typedef unsigned long TickType_t;
 typedef void *TaskHandle_t;
@@ -61,7 +62,6 @@ typedef void *TaskHandle_t;
 
 int pmsis_kickoff(void *entry);
 void pmsis_exit(int status);
-int pi_freq_set(pi_freq_domain_e domain, uint32_t frequency_hz);
 unsigned long long pi_time_get_us(void);
 void *pmsis_l2_malloc(uint32_t size);
 void pmsis_l2_malloc_free(void *chunk, uint32_t size);
