@@ -4,7 +4,10 @@
 #define _POSIX_C_SOURCE 200809L
 #include "host_device.h"
 
+#include <signal.h>
 #include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
 #include <time.h>
 #include <unistd.h>
 
@@ -22,6 +25,7 @@ static tauhil_cluster cluster;
 static struct pi_device cluster_device;
 static CPXPacket_t rx, tx[TAUHIL_MAX_REPLIES];
 static long seed = -1;
+static int stop_pipe[2] = {-1, -1};
 
 static uint32_t microseconds(void)
 {
@@ -59,4 +63,35 @@ int host_device_init(tauhil_app *app, const char *program, long session_seed)
 void host_device_serve(tauhil_app *app)
 {
     tauhil_cpx_serve_forever(app, &rx, tx);
+}
+
+int host_device_parse_seed(const char *text, long *seed_out)
+{
+    char *end;
+    const long value = strtol(text, &end, 10);
+    if (end == text || *end || value < 0 || value > 0xFFFFFFFFL)
+        return -1;
+    *seed_out = value;
+    return 0;
+}
+
+static void on_signal(int sig)
+{
+    const char byte = 1;
+    (void)sig;
+    if (write(stop_pipe[1], &byte, 1) < 0) {
+        /* nothing more a handler can do */
+    }
+}
+
+int host_device_stop_pipe(void)
+{
+    struct sigaction action;
+    if (pipe(stop_pipe) != 0)
+        return -1;
+    memset(&action, 0, sizeof action);
+    action.sa_handler = on_signal;
+    sigaction(SIGINT, &action, NULL);
+    sigaction(SIGTERM, &action, NULL);
+    return stop_pipe[0];
 }

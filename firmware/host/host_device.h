@@ -16,4 +16,11 @@ int host_device_init(tauhil_app *app, const char *program, long session_seed);
 /* Receive APP packets from CPX, answer them, forever. */
 void host_device_serve(tauhil_app *app);
 
+/* --session-seed's value: 0 with *seed set, or -1 when text is not an integer in [0, 2^32). */
+int host_device_parse_seed(const char *text, long *seed);
+
+/* A pipe that SIGINT and SIGTERM write a byte to, so that the program's poll wakes for
+ * them: its read end, or -1. */
+int host_device_stop_pipe(void);
+
 #endif

@@ -26,20 +26,8 @@
 
 static tauhil_app app;
 static CPXPacket_t wifi_rx;
-static volatile sig_atomic_t stop_requested;
-static int stop_pipe[2] = {-1, -1};
 static long session_seed = -1;
 static uint32_t wifi_connects, wifi_disconnects;
-
-static void on_signal(int sig)
-{
-    const char byte = 1;
-    (void)sig;
-    stop_requested = 1;
-    if (write(stop_pipe[1], &byte, 1) < 0) {
-        /* the main loop also polls stop_requested */
-    }
-}
 
 static void *app_task(void *unused)
 {
@@ -136,9 +124,7 @@ static void parse(int argc, char **argv, shim_options *options, int *stop_with_s
         else if ((strcmp(argv[i], "--idle-timeout") == 0 || strcmp(argv[i], "--idle-timeout-s") == 0) && has_value)
             options->idle_timeout_s = parse_seconds(argv[++i]);
         else if (strcmp(argv[i], "--session-seed") == 0 && has_value) {
-            char *end;
-            session_seed = strtol(argv[++i], &end, 10);
-            if (*end || session_seed < 0 || session_seed > 0xFFFFFFFFL)
+            if (host_device_parse_seed(argv[++i], &session_seed))
                 usage("--session-seed must be an integer in [0, 2^32)");
         } else
             usage("unknown or incomplete option");
@@ -146,16 +132,24 @@ static void parse(int argc, char **argv, shim_options *options, int *stop_with_s
     parse_listen(listen, host, sizeof host, &options->port, allow_remote);
 }
 
-static void wait_for_stop(int stop_with_stdin)
+/* Until SIGINT or SIGTERM (a byte on stop_fd), or, with stop_with_stdin, the end of standard input. */
+static void wait_for_stop(int stop_fd, int stop_with_stdin)
 {
     struct pollfd fds[2];
     char sink[256];
-    fds[0].fd = stop_pipe[0];
+    fds[0].fd = stop_fd;
     fds[0].events = POLLIN;
     fds[1].fd = stop_with_stdin ? STDIN_FILENO : -1;
     fds[1].events = POLLIN;
-    while (!stop_requested) {
-        if (poll(fds, 2, 100) > 0 && (fds[1].revents & (POLLIN | POLLHUP))) {
+    for (;;) {
+        if (poll(fds, 2, -1) < 0) {
+            if (errno == EINTR)
+                continue; /* a signal: its byte is in the pipe now */
+            return;
+        }
+        if (fds[0].revents & POLLIN)
+            return;
+        if (fds[1].revents & (POLLIN | POLLHUP)) {
             const ssize_t n = read(STDIN_FILENO, sink, sizeof sink);
             if (n <= 0)
                 return; /* the owner closed our standard input */
@@ -168,15 +162,11 @@ int main(int argc, char **argv)
     shim_options options;
     shim_counters counts;
     pthread_t app_thread, wifi_thread;
-    struct sigaction action;
-    int stop_with_stdin = 0;
+    int stop_fd, stop_with_stdin = 0;
     parse(argc, argv, &options, &stop_with_stdin);
-    if (pipe(stop_pipe) != 0)
+    stop_fd = host_device_stop_pipe();
+    if (stop_fd < 0)
         return 1;
-    memset(&action, 0, sizeof action);
-    action.sa_handler = on_signal;
-    sigaction(SIGINT, &action, NULL);
-    sigaction(SIGTERM, &action, NULL);
     signal(SIGPIPE, SIG_IGN);
     if (host_device_init(&app, "tauhil-device", session_seed))
         return 1;
@@ -186,7 +176,7 @@ int main(int argc, char **argv)
     cpxEnableFunction(CPX_F_WIFI_CTRL);
     if (pthread_create(&app_thread, NULL, app_task, NULL) || pthread_create(&wifi_thread, NULL, wifi_task, NULL))
         return 1;
-    wait_for_stop(stop_with_stdin);
+    wait_for_stop(stop_fd, stop_with_stdin);
     esp32_stop();
     counts = esp32_counters();
     printf("stopped: connections %u, refused %u, busy answers %u, dropped idle %u, dropped not reading %u, "

@@ -12,7 +12,6 @@
  * one line on stderr, exit 2.
  */
 #define _POSIX_C_SOURCE 200809L
-#include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -24,17 +23,7 @@
 #include "pty_uart.h"
 
 static tauhil_app app;
-static int stop_pipe[2] = {-1, -1};
 static long session_seed = -1;
-
-static void on_signal(int sig)
-{
-    const char byte = 1;
-    (void)sig;
-    if (write(stop_pipe[1], &byte, 1) < 0) {
-        /* nothing more a handler can do */
-    }
-}
 
 static void on_stop(void)
 {
@@ -61,9 +50,7 @@ static void parse(int argc, char **argv, int *stop_with_stdin)
             if (strcmp(argv[++i], "pty") != 0)
                 usage("--listen must be pty (tauhil-device serves TCP)");
         } else if (strcmp(argv[i], "--session-seed") == 0 && has_value) {
-            char *end;
-            session_seed = strtol(argv[++i], &end, 10);
-            if (*end || session_seed < 0 || session_seed > 0xFFFFFFFFL)
+            if (host_device_parse_seed(argv[++i], &session_seed))
                 usage("--session-seed must be an integer in [0, 2^32)");
         } else
             usage("unknown or incomplete option");
@@ -72,19 +59,15 @@ static void parse(int argc, char **argv, int *stop_with_stdin)
 
 int main(int argc, char **argv)
 {
-    struct sigaction action;
     const char *path;
-    int stop_with_stdin = 0;
+    int stop_fd, stop_with_stdin = 0;
     parse(argc, argv, &stop_with_stdin);
-    if (pipe(stop_pipe) != 0)
+    stop_fd = host_device_stop_pipe();
+    if (stop_fd < 0)
         return 1;
-    memset(&action, 0, sizeof action);
-    action.sa_handler = on_signal;
-    sigaction(SIGINT, &action, NULL);
-    sigaction(SIGTERM, &action, NULL);
     if (host_device_init(&app, "tauhil-device-pty", session_seed))
         return 1;
-    path = pty_uart_open(stop_pipe[0], stop_with_stdin, on_stop);
+    path = pty_uart_open(stop_fd, stop_with_stdin, on_stop);
     if (path == NULL) {
         fprintf(stderr, "tauhil-device-pty: cannot open a pseudo-terminal\n");
         return 1;
