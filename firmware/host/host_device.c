@@ -4,7 +4,9 @@
 #define _POSIX_C_SOURCE 200809L
 #include "host_device.h"
 
+#include <signal.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 #include <time.h>
 #include <unistd.h>
@@ -18,13 +20,12 @@
 #define CAPABILITIES (TAUHIL_CAP_THESIS | TAUHIL_CAP_CENTERED | TAUHIL_CAP_REFINE | TAUHIL_CAP_SUMS \
                       | TAUHIL_CAP_CRTP_RESULTS | TAUHIL_CAP_DEROTATE | TAUHIL_CAP_TILTED_PLANE)
 
-static uint8_t frames[2][TAUHIL_MAX_FRAME_BYTES];
-static uint8_t byte_map[(TAUHIL_MAX_FRAME_BYTES + 7) / 8];
-static uint64_t kernel_scratch[(TAUHIL_KERNEL_SCRATCH_BYTES + 7) / 8];
+static uint64_t memory[TAUHIL_APP_MEMORY_WORDS(TAUHIL_MAX_FRAME_BYTES)];
 static tauhil_cluster cluster;
 static struct pi_device cluster_device;
 static CPXPacket_t rx, tx[TAUHIL_MAX_REPLIES];
 static long seed = -1;
+static int stop_pipe[2] = {-1, -1};
 
 static uint32_t microseconds(void)
 {
@@ -45,25 +46,14 @@ static uint32_t entropy(void)
 int host_device_init(tauhil_app *app, const char *program, long session_seed)
 {
     tauhil_platform platform;
-    struct pi_cluster_conf conf;
     seed = session_seed;
-    pi_cluster_conf_init(&conf);
-    pi_open_from_conf(&cluster_device, &conf);
-    if (pi_cluster_open(&cluster_device) || tauhil_cluster_init(&cluster, &cluster_device)) {
+    tauhil_platform_init(&platform, "tauhil-host", memory, TAUHIL_MAX_FRAME_BYTES);
+    /* The passes run as the GAP8 runs them: a cluster task each, over the PMSIS stubs. */
+    if (tauhil_cluster_start(&cluster, &cluster_device, &platform)) {
         fprintf(stderr, "%s: cannot set up the cluster's L1\n", program);
         return 1;
     }
-    memset(&platform, 0, sizeof platform);
-    platform.frames[0] = frames[0];
-    platform.frames[1] = frames[1];
-    platform.byte_map = byte_map;
-    platform.max_frame_bytes = TAUHIL_MAX_FRAME_BYTES;
-    platform.kernel_scratch = kernel_scratch;
-    platform.kernel_scratch_bytes = sizeof kernel_scratch;
-    platform.runner = tauhil_cluster_run_pass_from_fc; /* as the GAP8 does: a cluster task per pass */
-    platform.runner_context = &cluster;
     platform.capabilities = CAPABILITIES;
-    platform.name = "tauhil-host";
     platform.compute_clock = microseconds;
     platform.entropy = entropy;
     tauhil_app_init(app, &platform);
@@ -72,11 +62,36 @@ int host_device_init(tauhil_app *app, const char *program, long session_seed)
 
 void host_device_serve(tauhil_app *app)
 {
-    for (;;) {
-        int i, n;
-        cpxReceivePacketBlocking(CPX_F_APP, &rx);
-        n = tauhil_cpx_serve(app, &rx, tx);
-        for (i = 0; i < n; i++)
-            cpxSendPacketBlocking(&tx[i]);
+    tauhil_cpx_serve_forever(app, &rx, tx);
+}
+
+int host_device_parse_seed(const char *text, long *seed_out)
+{
+    char *end;
+    const long value = strtol(text, &end, 10);
+    if (end == text || *end || value < 0 || value > 0xFFFFFFFFL)
+        return -1;
+    *seed_out = value;
+    return 0;
+}
+
+static void on_signal(int sig)
+{
+    const char byte = 1;
+    (void)sig;
+    if (write(stop_pipe[1], &byte, 1) < 0) {
+        /* nothing more a handler can do */
     }
+}
+
+int host_device_stop_pipe(void)
+{
+    struct sigaction action;
+    if (pipe(stop_pipe) != 0)
+        return -1;
+    memset(&action, 0, sizeof action);
+    action.sa_handler = on_signal;
+    sigaction(SIGINT, &action, NULL);
+    sigaction(SIGTERM, &action, NULL);
+    return stop_pipe[0];
 }
