@@ -5,6 +5,10 @@
  * dropped; sockets never block, and a client whose unread answers pass 256 KB is
  * dropped; the loop wakes at least every 0.1 s.  The GAP8 hears WIFI_CTRL "32 01" and
  * "32 00" when a holder comes and goes, as from Bitcraze's ESP32.
+ *
+ * At about 360 lines it is longer than most files here: it is one poll loop and the
+ * client table it serves, and the rules above (the holder, the queue, the idle limit,
+ * the back-pressure) act on the same table, so they read best together.
  */
 #define _POSIX_C_SOURCE 200809L
 #include <errno.h>
