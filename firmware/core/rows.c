@@ -10,45 +10,38 @@
 
 /* -- gradients ------------------------------------------------------------------- */
 
-/* gx, gy of one source row triple at stride 1 (separable, rolling). */
-static void sobel_rolling(const uint8_t *up, const uint8_t *mid, const uint8_t *down, int first, int count,
-                          int16_t *gx, int16_t *gy)
+/* Row pointers of one source row triple (up, mid, down) offset to the column left of
+ * the first lattice column; b is the second source of the centred scheme. */
+typedef struct {
+    const uint8_t *a[3], *b[3];
+} source_rows;
+
+/* The vertical [1 2 1] sum and the vertical difference (down - up) of column c of the
+ * source: a, or a + b with pair. */
+static inline void column_sums(const source_rows *rows, int pair, int c, int *sum, int *difference)
 {
-    int c = first - 1, j;
-    int v_left = up[c] + 2 * mid[c] + down[c], d_left = down[c] - up[c];
-    int v_mid = up[c + 1] + 2 * mid[c + 1] + down[c + 1], d_mid = down[c + 1] - up[c + 1];
-    const uint8_t *u = up + first + 1, *m = mid + first + 1, *d = down + first + 1;
-    for (j = 0; j < count; j++) {
-        const int v_right = u[j] + 2 * m[j] + d[j], d_right = d[j] - u[j];
-        gx[j] = (int16_t)(v_right - v_left);
-        gy[j] = (int16_t)(d_left + 2 * d_mid + d_right);
-        v_left = v_mid;
-        v_mid = v_right;
-        d_left = d_mid;
-        d_mid = d_right;
-    }
+    const int up = pair ? rows->a[0][c] + rows->b[0][c] : rows->a[0][c];
+    const int mid = pair ? rows->a[1][c] + rows->b[1][c] : rows->a[1][c];
+    const int down = pair ? rows->a[2][c] + rows->b[2][c] : rows->a[2][c];
+    *sum = up + 2 * mid + down;
+    *difference = down - up;
 }
 
-/* The same for the source a + b (the centred scheme). */
-static void sobel_rolling_pair(const uint8_t *const a[3], const uint8_t *const b[3], int first, int count,
-                               int16_t *gx, int16_t *gy)
+/* gx, gy of one source row triple at stride 1 (separable, rolling); the source is a, or
+ * a + b with pair.  Both calls pass pair as a constant and the function is inlined into
+ * each, so neither loop tests it per sample. */
+static inline void sobel_rolling(const uint8_t *const a[3], const uint8_t *const *b, int pair, int first, int count,
+                                 int16_t *gx, int16_t *gy)
 {
-    const uint8_t *au = a[0], *am = a[1], *ad = a[2], *bu = b[0], *bm = b[1], *bd = b[2];
-    int c = first - 1, j;
-    int up = au[c] + bu[c], mid = am[c] + bm[c], down = ad[c] + bd[c];
-    int v_left = up + 2 * mid + down, d_left = down - up, v_mid, d_mid;
-    up = au[c + 1] + bu[c + 1];
-    mid = am[c + 1] + bm[c + 1];
-    down = ad[c + 1] + bd[c + 1];
-    v_mid = up + 2 * mid + down;
-    d_mid = down - up;
-    for (j = 0, c = first + 1; j < count; j++, c++) {
+    const int c = first - 1;
+    const source_rows rows = {{a[0] + c, a[1] + c, a[2] + c},
+                              {pair ? b[0] + c : 0, pair ? b[1] + c : 0, pair ? b[2] + c : 0}};
+    int j, v_left, d_left, v_mid, d_mid;
+    column_sums(&rows, pair, 0, &v_left, &d_left);
+    column_sums(&rows, pair, 1, &v_mid, &d_mid);
+    for (j = 0; j < count; j++) {
         int v_right, d_right;
-        up = au[c] + bu[c];
-        mid = am[c] + bm[c];
-        down = ad[c] + bd[c];
-        v_right = up + 2 * mid + down;
-        d_right = down - up;
+        column_sums(&rows, pair, j + 2, &v_right, &d_right);
         gx[j] = (int16_t)(v_right - v_left);
         gy[j] = (int16_t)(d_left + 2 * d_mid + d_right);
         v_left = v_mid;
@@ -84,9 +77,9 @@ void tauhil_row_gradients(const uint8_t *const a[3], const uint8_t *const *b, co
     if (cols->step != 1)
         sobel_strided(a, b, cols, gx, gy);
     else if (b)
-        sobel_rolling_pair(a, b, cols->first, cols->count, gx, gy);
+        sobel_rolling(a, b, 1, cols->first, cols->count, gx, gy);
     else
-        sobel_rolling(a[0], a[1], a[2], cols->first, cols->count, gx, gy);
+        sobel_rolling(a, 0, 0, cols->first, cols->count, gx, gy);
 }
 
 /* -- sums ------------------------------------------------------------------------ */
