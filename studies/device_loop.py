@@ -1,25 +1,26 @@
 """The device in the loop of a flight: every frame to the device and to the host's reference.
 
 ``DeviceInTheLoop.tau_source`` is the flight's tau source (sim.flight.TauSource).  It
-sends each frame to the device with the IMU's reading in FRAME (sim.imu), starts the
-reference's estimate of it in a worker thread (NumPy and MuJoCo's renderer release the
-GIL, so it runs beside the flight's stepping ahead and the next render), and returns a
-callable that waits for the device's answer.  A frame's row goes into frames.csv once
-both are in: at the next frame, or at once when the reference drives the trigger.
+sends each frame to the device with the IMU's reading in FRAME (sim.imu), makes the
+reference's estimate of it while the device computes, and returns a callable that waits
+for the device's answer.  (A worker thread for the reference was slower: it shares the
+interpreter with the flight, and the hand-overs cost more than the overlap gained, 242
+against 274 frames/s.)  A frame's row goes into frames.csv once both are in: at the
+next frame, or at once when the reference drives the trigger.
 
 The answer is a sim.latency.TauReading: the tau, the compute time the device reported
 (RESULT's compute in µs; the GAP8 cycle model's when it counts instructions instead, or
 when the device runs on the host, ``HOST_BUILDS``), and
 the round trip measured from sending the frame to taking its answer.  With ``lockstep``
-(``--latency measured``) the loop waits for each answer before the flight steps on, so
-that the round trip is the link's and the device's alone, not the host's own stepping.
+(``--latency measured``) the loop waits for each answer before the flight steps on, and
+makes the reference's estimate only after it, so that the round trip is the link's and
+the device's alone, not the host's own stepping or estimating.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -60,14 +61,13 @@ class DeviceInTheLoop:
         self.settings = ESTIMATORS[estimator]
         self.dt_s = 1.0 / fps
         self.ref_filter = Ema(EMA_ALPHA, clamp=TAU_CLAMP_S)
-        self.reference = ThreadPoolExecutor(1, thread_name_prefix="reference")
         self.url: str | None = None
         self.device: Device | None = None
         self.log: FlightLog | None = None
         self.prev: tuple[np.ndarray, object] | None = None  # (frame, truth)
         self.n_frames = self.lost = 0
         self.frames: list[np.ndarray] = []  # kept only with save_frames
-        self.pending: tuple[dict, object] | None = None  # (row, future of its reference estimate)
+        self.pending: tuple[dict, tuple | None] | None = None  # (row, its reference_estimates)
         self.first_frame_wall = self.last_frame_wall = None
 
     def connect(self) -> None:
@@ -78,7 +78,7 @@ class DeviceInTheLoop:
         self.log = FlightLog(self.out / "frames.csv")
 
     def tau_source(self, frame: np.ndarray, t_s: float, truth, imu=None):
-        """Send the frame and its IMU reading, start its reference estimate, and return
+        """Send the frame and its IMU reading, make its reference estimate, and return
         ``settle``: the flight steps ahead while the device computes, then calls it for the
         tau (with ``lockstep``, the reading itself, once the answer is in)."""
         k = self.n_frames
@@ -98,26 +98,30 @@ class DeviceInTheLoop:
         except LinkClosed as error:
             self.link_lost(row, error)
             raise
-        future = None if self.prev is None else self.reference.submit(
-            self.reference_estimates, self.prev[0], frame, imu)
-        self.prev = (frame, truth)
+        prev, self.prev = self.prev, (frame, truth)
+        estimates = None
+        if prev is not None and not self.lockstep:
+            estimates = self.reference_estimates(prev[0], frame, imu)
 
         def settle() -> TauReading:  # called by the flight once it has stepped ahead to the next frame
+            nonlocal estimates
             try:
                 answer = finish()
             except LinkClosed as error:
-                self.link_lost(row, error, future)
+                self.link_lost(row, error, estimates)
                 raise
+            if prev is not None and estimates is None:  # lockstep: after the answer
+                estimates = self.reference_estimates(prev[0], frame, imu)
             self.record_answer(row, answer)
             self.complete_pending()
-            self.pending = (row, future)
+            self.pending = (row, estimates)
             if self.trigger == "reference":
                 self.complete_pending()
             tau = {"truth": truth.tau_s, "reference": row.get("ref_tau_filtered_s"),
                    "device": row.get("dev_tau_filtered_s")}[self.trigger]
             tau = math.inf if tau is None or math.isnan(tau) else tau
             row["tau_trigger_s"] = tau  # the row is a dict: a pending row is logged with it
-            return TauReading(tau, self.compute_s(answer, future), answer.latency_s)
+            return TauReading(tau, self.compute_s(answer, estimates), answer.latency_s)
 
         return settle() if self.lockstep else settle
 
@@ -129,13 +133,13 @@ class DeviceInTheLoop:
             return corrected, None
         return corrected, estimate(prev, frame, self.dt_s, **self.settings)
 
-    def compute_s(self, answer, future) -> float:
+    def compute_s(self, answer, estimates) -> float:
         """The device's reported compute time [s]; the GAP8 model's when it reports
         instructions or its time is its host's, charged the refinement passes the reference
-        ran on the same frames (``future``; the most passes on the first frame)."""
+        ran on the same frames (``estimates``; the most passes on the first frame)."""
         result = answer.result
         if self.host_timed or result is None or result.flags & ResultFlag.COMPUTE_INSTRUCTIONS:
-            passes = future.result()[0].passes if future is not None else None
+            passes = estimates[0].passes if estimates is not None else None
             return gap8_compute_s(self.estimator, passes=passes, imu=self.imu == "corrected")
         return result.compute * 1e-6
 
@@ -155,10 +159,10 @@ class DeviceInTheLoop:
         """Log the pending row with its reference estimate (filtered in frame order)."""
         if self.pending is None:
             return
-        row, future = self.pending
+        row, estimates = self.pending
         self.pending = None
-        if future is not None:
-            result, uncorrected = future.result()
+        if estimates is not None:
+            result, uncorrected = estimates
             row.update(ref_tau_s=result.tau_s, ref_of_x_per_s=result.of_x_per_s,
                        ref_of_y_per_s=result.of_y_per_s, ref_valid=int(result.valid),
                        ref_tau_filtered_s=self.ref_filter.update(result.tau_s))
@@ -169,13 +173,13 @@ class DeviceInTheLoop:
         if self.progress is not None:
             self.progress(1)
 
-    def link_lost(self, row: dict, error: LinkClosed, future=None) -> None:
+    def link_lost(self, row: dict, error: LinkClosed, estimates=None) -> None:
         """The frame in flight is logged as lost (after the one before it), and the run ends."""
         self.complete_pending()
         row.update(loss=f"link lost: {error}", tau_trigger_s=math.inf,
                    link_events=link_event_text(self.device.events[-1:]))
         self.lost += 1
-        self.pending = (row, future)
+        self.pending = (row, estimates)
         self.complete_pending()
 
     def close(self) -> None:
@@ -185,4 +189,3 @@ class DeviceInTheLoop:
             self.log.close()
         if self.device is not None:
             self.device.close()
-        self.reference.shutdown(wait=True)
