@@ -123,8 +123,8 @@ def learn(lrn) -> None:
 def evaluate(ev) -> None:
     """fly a policy many times; four-leg, two-leg and failure rates with 95 %% intervals
 
-    Fly a policy over --flights seeded, noisy flights and report the landing rates with Wilson 95 %% intervals,
-    beside the thesis's camera result (23.7 %% four-leg, 21.8 %% two-leg).
+    Fly a policy over --flights seeded, noisy flights and report the landing rates with Wilson 95 % intervals,
+    beside the thesis's camera result (23.7 % four-leg, 21.8 % two-leg).
     """
     ev.add_argument("--policy", metavar="FILE", help="policy.json from tauhil learn")
     o.add_policy(ev, None, None)
