@@ -13,7 +13,8 @@ tau_cr at capture + (tau_k - tau_cr).  It fires when that instant comes before t
 frame's result can arrive (capture + period + age); the flip starts then, at the next
 tick, or as soon as the result is in if that is later.  The frame period's quantisation
 and the compute time's spread drop out, which leaves the estimate's own error and the
-tick.  tau_cr then means the tau at which the flip starts.
+tick.  tau_cr then means the tau at which the flip starts.  (sim/README.md, "Trigger";
+docs/MODEL.md, "Vehicle and control".)
 """
 
 from __future__ import annotations
