@@ -9,14 +9,22 @@ import pytest
 from hypothesis import assume, example, given, target
 
 from reference import ESTIMATORS, ConstantRates, Scene, SinePattern, estimate, imu_between, tilted, truth_of
-from tests.strategies import camera_turns, ceiling_scenes, motions, translation_in_periods
+from reference.refine import STOP_SHIFT_PX
+from tests.strategies import EDGE_HALF_WIDTH_PX, camera_turns, ceiling_scenes, motions, translation_in_periods
 
 CEILING_M = 2.1
 IMU_REFINE_THETA_REL_TOL = 0.003
-"""Refined θ error with de-rotation and the tilted plane, relative to |θ|, on noiseless
-unquantised frames within ``motions`` and ``camera_turns``: the worst Hypothesis found,
-targeting the error over three randomised runs of 100 examples, is 0.12 %; 2.5 times
-that, and a third of the envelope's 1 %."""
+"""Refined θ error with de-rotation and the tilted plane, relative to |θ|, in the fixed
+cases below (20-30° of tilt, 2-3.5 rad/s, a climb of 1.2-3 m/s): at most 0.12 % there."""
+REFINE_REL_TOL = 0.002
+STOP_FLOOR_FACTOR = 4.0
+"""Over all of ``motions`` and ``camera_turns`` the refined θ error has a floor: passes
+stop once one moves no pixel by more than STOP_SHIFT_PX, so θ can be off by about
+STOP_SHIFT_PX / (EDGE_HALF_WIDTH_PX dt), 0.00125 1/s at 100 FPS, which is 0.5 % of a slow
+climb's |θ| (0.5 m/s at 2 m).  The bound is REFINE_REL_TOL |θ| plus STOP_FLOOR_FACTOR
+times that floor.  The worst that targeted searches found (600 examples on the relative
+error, 600 on the absolute): 0.0025 1/s at 100 FPS (0.88 % of |θ| = 0.29 1/s), half the
+bound there."""
 SINGLE_PASS_CORRECTED_REL_TOL = 0.02
 """The corrected single pass at 100 FPS, 20° of tilt and 2 rad/s (0.5 px of rotational
 motion at the image centre per frame): 0.8 % of tau measured, what is left being the
@@ -41,6 +49,12 @@ def turning_pair(scene: Scene, depth_m: float, velocity, fps: float, turn, offse
     return prev, curr, gyro, normal, truth_of(motion, dt, CEILING_M)
 
 
+def refined_bound_per_s(truth, fps: float) -> float:
+    """The refined θ error's bound [1/s] (REFINE_REL_TOL, STOP_FLOOR_FACTOR)."""
+    floor = STOP_SHIFT_PX * fps / EDGE_HALF_WIDTH_PX
+    return REFINE_REL_TOL * float(np.linalg.norm(truth.theta)) + STOP_FLOOR_FACTOR * floor
+
+
 def relative_error(theta, truth) -> float:
     return float(np.max(np.abs(theta - truth.theta)) / np.linalg.norm(truth.theta))
 
@@ -50,6 +64,10 @@ def relative_error(theta, truth) -> float:
          turn=(math.radians(20.0), 0.0, (0.0, 2.0, 0.0)))  # the accuracy bar's tilt and rate, 0.35 periods
 @example(scene=(0.25, (0.0, 0.0)), motion=(1.0, (0.0, 0.0, 1.2), 50),
          turn=(math.radians(30.0), 1.0, (2.0, -2.0, 2.0)))  # 30° of tilt, 3.5 rad/s about every axis
+@example(scene=(0.25, (0.0, 0.0)), motion=(2.0, (0.0, 0.0, 1.0), 100),
+         turn=(0.5, 0.0, (0.0, 0.0, 0.0)))  # a slow climb at 2 m, tilted 29°: 0.32 % of |θ|, the floor
+@example(scene=(0.15, (0.32339192059754907, 0.9999999403953552)), motion=(1.7735950521131727, (0.0, 0.1, 0.5), 100),
+         turn=(0.5, 1.6699491719746087, (0.47889976766108927, 1.0481735792586448, -0.319735246935049)))  # 0.88 %
 def test_refined_estimate_of_a_turning_camera_matches_analytic_truth(scene, motion, turn):
     period_m, offset = scene
     depth_m, velocity, fps = motion
@@ -60,10 +78,11 @@ def test_refined_estimate_of_a_turning_camera_matches_analytic_truth(scene, moti
                                                    depth_m, velocity, fps, turn, offset)
     result = estimate(prev, curr, 1.0 / fps, gyro_rad_s=gyro, normal=normal, **ESTIMATORS["refine3"])
     assert result.valid
-    error = relative_error(result.theta, truth)
-    target(error, label="refined theta error / |theta|, turning camera")
-    assert error <= IMU_REFINE_THETA_REL_TOL
-    assert result.tau_normal_s == pytest.approx(truth.tau_normal_s, rel=2 * IMU_REFINE_THETA_REL_TOL)
+    bound = refined_bound_per_s(truth, fps)
+    error = float(np.max(np.abs(result.theta - truth.theta)))
+    target(error / bound, label="refined theta error / its bound, turning camera")
+    assert error <= bound
+    assert abs(1.0 / result.tau_normal_s - 1.0 / truth.tau_normal_s) <= 2 * bound
 
 
 def test_corrected_single_pass_follows_a_turning_camera_where_the_plain_one_cannot():
