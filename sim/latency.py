@@ -83,20 +83,15 @@ class Latency:
         return cls("fixed", mean_s, jitter_s)
 
     def seconds(self, reading: TauReading, sensor_lag_s: float, rng: np.random.Generator) -> float:
-        """The delay [s] from capture to the flip for the frame whose reading fired."""
+        """The delay [s] from capture to the flip for the frame whose reading fired: what the
+        controller knows of it (``known_s``) and the jitter, drawn from ``rng``."""
         if self.mode == "none":
             return 0.0
         u = rng.random()
-        if self.mode == "fixed":
-            value = self.mean_s + self.jitter_s * (2.0 * u - 1.0)
-        elif self.mode == "measured":
-            if not math.isfinite(reading.round_trip_s):
-                raise ValueError("--latency measured needs a tau source that measures its round trip (a device)")
-            value = sensor_lag_s + reading.round_trip_s
-        else:
-            compute = reading.compute_s if math.isfinite(reading.compute_s) else 0.0
-            value = sensor_lag_s + self.handoff_s + compute + self.delivery_s + self.tick_s * u
-        return max(value, sensor_lag_s)
+        if self.mode == "measured" and not math.isfinite(reading.round_trip_s):
+            raise ValueError("--latency measured needs a tau source that measures its round trip (a device)")
+        jitter = {"fixed": self.jitter_s * (2.0 * u - 1.0), "budget": self.tick_s * u}.get(self.mode, 0.0)
+        return max(self.known_s(reading, sensor_lag_s) + jitter, sensor_lag_s)
 
     def known_s(self, reading: TauReading, sensor_lag_s: float) -> float:
         """The part of ``seconds`` [s] the flight controller knows when the result arrives:
@@ -118,7 +113,7 @@ class Latency:
             return f"{self.mean_s * 1e3:.1f} ± {self.jitter_s * 1e3:.1f} ms (uniform)"
         if self.mode == "measured":
             return f"sensor {sensor_lag_s * 1e3:.1f} ms + the measured round trip"
-        low = sensor_lag_s + self.handoff_s + compute_s + self.delivery_s
+        low = self.known_s(TauReading(math.nan, compute_s), sensor_lag_s)
         return (f"AI-deck budget {low * 1e3:.1f}-{(low + self.tick_s) * 1e3:.1f} ms (sensor {sensor_lag_s * 1e3:.1f}, "
                 f"hand-off {self.handoff_s * 1e3:.1f}, compute {compute_s * 1e3:.2f}, delivery "
                 f"{self.delivery_s * 1e3:.1f}, tick U(0, {self.tick_s * 1e3:.0f}))")

@@ -110,10 +110,10 @@ def run(spec: RolloutSpec, flights: int = 100, seed: int = 0, out: Path = Path("
 def write_outputs(out: Path, results: list[dict], summary: dict) -> None:
     """evaluate.csv, .json, .md and .png."""
     out.mkdir(parents=True, exist_ok=True)
-    columns = ["seed", "verdict", "pads_attached", "body_contact", "rotor_contact", "strike_s", "hold_s",
+    outcome = ["seed", "verdict", "pads_attached", "body_contact", "rotor_contact", "strike_s", "hold_s",
                "releases", "impact_pitch_deg", "impact_speed_m_s", "trigger_tau_true_s", "latency_s", "flip_s",
-               "flip_tau_true_s",
-               *[k for k in SPREAD_COLUMNS if k not in ("latency_s", "trigger_tau_true_s", "flip_tau_true_s")], "reward"]
+               "flip_tau_true_s"]
+    columns = [*outcome, *[k for k in SPREAD_COLUMNS if k not in outcome], "reward"]
     with (out / "evaluate.csv").open("w", newline="") as handle:
         writer = csv.DictWriter(handle, columns, extrasaction="ignore")
         writer.writeheader()
