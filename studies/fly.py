@@ -158,7 +158,7 @@ class FlyOptions:
         """The latency from --latency and --latency-ms."""
         if self.latency_ms is not None:
             return Latency.fixed(self.latency_ms[0] * 1e-3, self.latency_ms[1] * 1e-3)
-        return {"budget": Latency(), "measured": Latency("measured"), "none": Latency.none()}[self.latency]
+        return Latency(self.latency)
 
     def flight_config(self) -> FlightConfig:
         """The flight these options ask for."""

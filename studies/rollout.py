@@ -86,8 +86,8 @@ def flight_config(spec: RolloutSpec):
                   flip_timing=spec.flip_timing)
     if spec.realism == "idealised":
         return FlightConfig.idealised(**common)
-    latency = {"budget": Latency(), "none": Latency.none(),
-               "fixed": Latency.fixed(spec.latency_ms * 1e-3, spec.jitter_ms * 1e-3)}[spec.latency]
+    latency = Latency.fixed(spec.latency_ms * 1e-3, spec.jitter_ms * 1e-3) if spec.latency == "fixed" \
+        else Latency(spec.latency)
     return FlightConfig(**common, launch=spec.launch, latency=latency,
                         sensor=Sensor() if spec.sensor == "hm01b0" else Sensor.ideal())
 
