@@ -4,6 +4,13 @@ MuJoCo picks its GL backend when it is first imported, so this package chooses o
 first, unless the environment already set ``MUJOCO_GL``: EGL (CPU rendering through
 Mesa's llvmpipe) when libEGL is installed, else OSMesa when libOSMesa is, else EGL,
 whose failure sim.camera then explains with the packages to install.
+
+It also asks llvmpipe to rasterise in the rendering thread (``LP_NUM_THREADS=0``),
+unless the environment says otherwise: a 160 x 160 frame is too small to share out, and
+handing its tiles to rasteriser threads cost more than it saved (1.36 ms a render
+against 2.10 ms with two threads on a 2-core machine, the same pixels), while those
+threads would also compete with the flight, the device and the other workers for the
+cores.
 """
 
 import ctypes.util
@@ -20,3 +27,4 @@ def choose_gl_backend(environ=os.environ, find_library=ctypes.util.find_library)
 
 
 os.environ["MUJOCO_GL"] = choose_gl_backend()
+os.environ.setdefault("LP_NUM_THREADS", "0")  # read by Mesa when the first GL context is made
