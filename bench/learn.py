@@ -26,7 +26,12 @@ where their targets were set: they measure the executors and caches, whose fixed
 the realistic simulator's longer rollouts (150 frames from hover, several sub-frames a
 frame) would hide.
 
-    .venv/bin/python bench/learn.py [--tau-source refine3] [--parts cache workers dask realism] [--repeats 3]
+``--imu ignored`` flies the estimators without the IMU's corrections, as the first version
+did: on the first simulator the camera never turns, and refine3's homography warp then
+only costs time.
+
+    .venv/bin/python bench/learn.py [--tau-source refine3] [--imu corrected|ignored]
+                                    [--parts cache workers dask realism study] [--repeats 3]
 """
 
 from __future__ import annotations
@@ -65,7 +70,7 @@ def learn(args, workers: int = 2, executor: str = "local", cache: bool = True,
           idealised: bool = True) -> tuple[float, float]:
     """One timed ``tauhil learn`` run with these workers, executor, cache and realism; prints and returns its wall and CPU time [s]."""
     wall, cpu = timed(["learn", "--episodes", str(args.episodes), "--tau-source", args.tau_source, "--workers",
-                       str(workers), "--executor", executor, *(["--idealised"] if idealised else [])],
+                       str(workers), "--executor", executor, "--imu", args.imu, *(["--idealised"] if idealised else [])],
                       {"TAUHIL_CACHE": "on" if cache else "off"})
     label = f"{executor if executor != 'local' else f'{workers} local worker' + 's' * (workers > 1)}, " \
             f"cache {'on' if cache else 'off'}, {'idealised' if idealised else 'realistic'}"
@@ -96,11 +101,13 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tau-source", default="refine3")
     parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--imu", choices=("corrected", "ignored"), default="corrected",
+                        help="what the estimators do with the IMU (tauhil learn --imu; default corrected)")
     parser.add_argument("--parts", nargs="+", choices=PARTS, default=["cache", "workers", "dask", "realism"])
     parser.add_argument("--repeats", type=int, default=3, help="pairs per comparison (default 3)")
     args = parser.parse_args()
-    print(f"EPHE, {args.episodes} episodes x 8 rollouts, tau from {args.tau_source}; on {os.cpu_count()} cores",
-          flush=True)
+    print(f"EPHE, {args.episodes} episodes x 8 rollouts, tau from {args.tau_source}, IMU {args.imu}; "
+          f"on {os.cpu_count()} cores", flush=True)
     met = []
     if "cache" in args.parts:
         ratio, cpu = compare(args, {"cache": False}, {})
@@ -122,7 +129,7 @@ def main() -> int:
         print(f"realism: a learning run takes {ratio:.2f}x as long on the realistic simulator (CPU time {cpu:.2f}x)")
     if "study" in args.parts:
         wall, cpu = timed(["study", "conditions", "--tau-sources", "truth", "thesis", "centered", "refine3",
-                      "--episodes", "10", "--flights", "30", "--workers", "2", "--idealised"])
+                      "--episodes", "10", "--flights", "30", "--workers", "2", "--idealised", "--imu", args.imu])
         print(f"study conditions, full grid: {wall:.0f} s (CPU {cpu:.0f} s); target <= {STUDY_TARGET_S:.0f} s: "
               f"{verdict(wall <= STUDY_TARGET_S)}")
         met.append(wall <= STUDY_TARGET_S)
