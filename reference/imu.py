@@ -29,6 +29,7 @@ v <- v + δu + (dt/n_z) v (n·δu).  Passes stop as in reference.refine.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -36,7 +37,8 @@ import numpy as np
 
 from reference import direct
 from reference.camera import Camera
-from reference.refine import SCALE_LIMITS, STOP_SHIFT_PX, WEIGHT_SUM, bspline_axis, inside_range, smooth_at
+from reference.refine import (SCALE_LIMITS, STOP_SHIFT_PX, TAP_REACH, TAPS, WEIGHT_SUM, bspline_lower, bspline_taps,
+                              inside_range, smooth_at)
 from reference.trajectory import rotation_from_vector
 
 
@@ -81,42 +83,98 @@ def corner_weights(camera: Camera, normal: np.ndarray) -> np.ndarray:
     return tilt_weights(x, y, camera.f_px, normal)
 
 
+@dataclass(frozen=True, eq=False)
+class PixelRays:
+    """What source_pixels needs of pixels (rows, cols) that does not change with v, so that
+    the passes of a pair compute it once: x̄ and ȳ, dt w (broadcast shape), and exp([ω]× dt)."""
+
+    xn: np.ndarray
+    yn: np.ndarray
+    dt_w: np.ndarray
+    turn: np.ndarray
+    camera: Camera
+
+    @classmethod
+    def of(cls, attitude: Attitude, dt_s: float, camera: Camera, rows, cols) -> "PixelRays":
+        f = camera.f_px
+        xn, yn = camera.pixel_x(cols) / f, camera.pixel_y(rows) / f
+        w = tilt_weights(xn * f, yn * f, f, attitude.normal)
+        return cls(xn, yn, dt_s * w, rotation_from_vector(attitude.gyro_rad_s * dt_s), camera)
+
+    def source(self, v: np.ndarray):
+        """source_pixels at these pixels for v."""
+        camera, turn, f = self.camera, self.turn, self.camera.f_px
+        ray = (self.xn + self.dt_w * v[0], self.yn + self.dt_w * v[1], 1.0 + self.dt_w * v[2])
+        p0 = [turn[i, 0] * ray[0] + turn[i, 1] * ray[1] + turn[i, 2] * ray[2] for i in range(3)]
+        ahead = p0[2] > 0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            src_col = f * p0[0] / p0[2] + 0.5 * (camera.width - 1)
+            src_row = f * p0[1] / p0[2] + 0.5 * (camera.height - 1)
+        return np.where(ahead, src_row, np.nan), np.where(ahead, src_col, np.nan)
+
+
 def source_pixels(v: np.ndarray, attitude: Attitude, dt_s: float, camera: Camera, rows, cols):
     """Where pixels (rows, cols) of curr read prev under the homography (module docstring):
     (source rows, source columns) [index units], float64, of the broadcast shape."""
-    f = camera.f_px
-    xn, yn = camera.pixel_x(cols) / f, camera.pixel_y(rows) / f
-    w = tilt_weights(xn * f, yn * f, f, attitude.normal)
-    turn = rotation_from_vector(attitude.gyro_rad_s * dt_s)
-    ray = (xn + dt_s * w * v[0], yn + dt_s * w * v[1], 1.0 + dt_s * w * v[2])
-    p0 = [turn[i, 0] * ray[0] + turn[i, 1] * ray[1] + turn[i, 2] * ray[2] for i in range(3)]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        src_col = f * p0[0] / p0[2] + 0.5 * (camera.width - 1)
-        src_row = f * p0[1] / p0[2] + 0.5 * (camera.height - 1)
-    return np.where(p0[2] > 0, src_row, np.nan), np.where(p0[2] > 0, src_col, np.nan)
+    return PixelRays.of(attitude, dt_s, camera, rows, cols).source(v)
 
 
 def warp_pixels(frame: np.ndarray, src_row: np.ndarray, src_col: np.ndarray, camera: Camera) -> np.ndarray:
     """The quintic B-spline of reference.refine at arbitrary source positions (any shape);
-    positions outside the frame or NaN read clamped taps (their samples do not count)."""
-    shape = np.shape(src_row)
-    row_taps, row_weights = bspline_axis(np.nan_to_num(src_row.reshape(-1), nan=-1.0), camera.height)
-    col_taps, col_weights = bspline_axis(np.nan_to_num(src_col.reshape(-1), nan=-1.0), camera.width)
+    positions outside the frame or NaN read clamped taps (their samples do not count).
+
+    Each position sums its 6x6 taps one at a time, a gather over all positions per tap,
+    in this order: Σ_i row weight i (Σ_j column weight j tap (i, j)).  From 6 px on a
+    side the taps are consecutive (bspline_taps clips none), so tap (i, j) is the frame
+    read i rows and j columns past the first tap: 36 gathers of the frame shifted by
+    i width + j at one index array.  For 160x160 positions the sums take 1.4 ms, where
+    building each tap's index took 2.3 ms.  mode="clip" changes no index (all are
+    inside); it spares the copy that take makes into out= under the default mode (34 vs
+    60 µs a gather).
+    """
+    shape, height, width = np.shape(src_row), camera.height, camera.width
+    row_lower, row_weights = bspline_lower(src_row.reshape(-1), height)
+    col_lower, col_weights = bspline_lower(src_col.reshape(-1), width)
+    consecutive = min(camera.shape) >= TAPS
+    if consecutive:
+        first = (row_lower - TAP_REACH) * width + (col_lower - TAP_REACH)
+    else:
+        row_taps, col_taps = bspline_taps(row_lower, height), bspline_taps(col_lower, width)
     flat = frame.reshape(-1)
-    values = np.zeros(row_taps.shape[1])
-    for i in range(row_taps.shape[0]):  # 36 gathers of one tap each: faster here than one (6, 6, n) gather
-        base = row_taps[i] * camera.width
-        along = np.zeros_like(values)
-        for j in range(col_taps.shape[0]):
-            along += col_weights[j] * flat[base + col_taps[j]]
-        values += row_weights[i] * along
-    return (values / (WEIGHT_SUM * WEIGHT_SUM)).reshape(shape)
+    tap, along, values = np.empty(row_lower.size), np.empty(row_lower.size), np.zeros(row_lower.size)
+    for i in range(TAPS):
+        along.fill(0.0)
+        for j in range(TAPS):
+            if consecutive:
+                flat[i * width + j:].take(first, out=tap, mode="clip")
+            else:
+                flat.take(row_taps[i] * width + col_taps[j], out=tap, mode="clip")
+            tap *= col_weights[j]
+            along += tap
+        along *= row_weights[i]
+        values += along
+    values /= WEIGHT_SUM * WEIGHT_SUM
+    return values.reshape(shape)
 
 
-def source_frame(v: np.ndarray, attitude: Attitude, dt_s: float, camera: Camera):
-    """source_pixels for every pixel of the frame: (rows, cols), each (height, width)."""
-    rows, cols = np.arange(camera.height)[:, None], np.arange(camera.width)[None, :]
-    return np.broadcast_arrays(*source_pixels(v, attitude, dt_s, camera, rows, cols))
+def frame_rays(attitude: Attitude, dt_s: float, camera: Camera) -> PixelRays:
+    """PixelRays of every pixel of the frame."""
+    return PixelRays.of(attitude, dt_s, camera, np.arange(camera.height)[:, None], np.arange(camera.width)[None, :])
+
+
+def source_frame(v: np.ndarray, attitude: Attitude, dt_s: float, camera: Camera, rays: PixelRays | None = None):
+    """source_pixels for every pixel of the frame: (rows, cols), each (height, width);
+    rays: frame_rays(attitude, dt_s, camera), if already computed."""
+    return (frame_rays(attitude, dt_s, camera) if rays is None else rays).source(v)
+
+
+@functools.lru_cache(maxsize=16)  # pure memo: depends only on the camera
+def own_inside(camera: Camera) -> np.ndarray:
+    """(height, width) bool, read-only: pixels that lie inside themselves (inside_range on both axes)."""
+    rows, cols = np.indices(camera.shape, dtype=float)
+    own = inside_range(rows, camera.height) & inside_range(cols, camera.width)
+    own.setflags(write=False)
+    return own
 
 
 def counted(src_row: np.ndarray, src_col: np.ndarray, camera: Camera, samples: direct.Samples) -> np.ndarray:
@@ -126,9 +184,7 @@ def counted(src_row: np.ndarray, src_col: np.ndarray, camera: Camera, samples: d
     for dr in (-1, 0, 1):
         for dc in (-1, 0, 1):
             ok &= samples.around(inside, dr, dc)
-    rows, cols = np.indices(camera.shape, dtype=float)
-    own = inside_range(rows, camera.height) & inside_range(cols, camera.width)
-    return ok & samples.at(own)
+    return ok & samples.at(own_inside(camera))
 
 
 def warped_prev(prev, src_row, src_col, camera, samples, centered: bool):
@@ -192,8 +248,9 @@ def imu_refined_pass(prev, curr, dt_s, camera, samples, scheme, intensity_scale,
     weights = tilt_weights(samples.x, samples.y, camera.f_px, attitude.normal)
     prev = prev.astype(np.float64, copy=False)
     n1, v, done, result = attitude.normal, np.zeros(3), 0, None
+    rays = frame_rays(attitude, dt_s, camera)
     while True:
-        src_row, src_col = source_frame(v, attitude, dt_s, camera)
+        src_row, src_col = source_frame(v, attitude, dt_s, camera, rays)
         warped = warped_prev(prev, src_row, src_col, camera, samples, centered)
         mask = counted(src_row, src_col, camera, samples)
         result = direct.single_pass(warped, curr, dt_s, camera, samples, scheme, intensity_scale, mask=mask,

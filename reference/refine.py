@@ -68,6 +68,7 @@ motion, and the update after it is smaller still: stopping at 1e-4 px instead ch
 the envelope's worst unquantised error from 0.038 % to 0.028 %, for 20 % more passes."""
 TAP_REACH = 2
 """The kernel's taps lie at floor - 2 .. floor + 3 of a source coordinate."""
+TAPS = 2 * TAP_REACH + 2  # taps per axis
 WEIGHT_SUM = 120.0  # bspline_weights120 sums to 120 on each axis
 
 
@@ -122,15 +123,45 @@ def bspline_weights120(frac: np.ndarray) -> np.ndarray:
     frac: (n,) in [0, 1].  Returns (6, n).  The weights are non-negative, sum to 120 and
     have their centroid at ``frac`` (the kernel reproduces linear functions).  Kept 120
     times larger so that at frac = 0 they are the integers 1, 26, 66, 26, 1, 0.
+
+    With t = frac and s = 1 - frac the six weights are, in tap order,
+
+        edge(s), near(t), centre(t), centre(s), near(s), edge(t),
+        edge(x) = x²x²x,
+        near(x) = 26 - 50x + 20x² + 20x²x - 20x²x² + 5x²x²x,
+        centre(x) = 66 - 60x² + 30x²x² - 10x²x²x,
+
+    each evaluated term by term from the left, every product from the left (20x²x is
+    (20x²)x), in place into the result: 0.33 ms for 24 964 positions, where building
+    each term as a new array took 0.52 ms, with the same bits.
     """
-    t, s = frac, 1.0 - frac
-    t2, s2 = t * t, s * s
-    return np.stack([s2 * s2 * s,
-                     26.0 - 50.0 * t + 20.0 * t2 + 20.0 * t2 * t - 20.0 * t2 * t2 + 5.0 * t2 * t2 * t,
-                     66.0 - 60.0 * t2 + 30.0 * t2 * t2 - 10.0 * t2 * t2 * t,
-                     66.0 - 60.0 * s2 + 30.0 * s2 * s2 - 10.0 * s2 * s2 * s,
-                     26.0 - 50.0 * s + 20.0 * s2 + 20.0 * s2 * s - 20.0 * s2 * s2 + 5.0 * s2 * s2 * s,
-                     t2 * t2 * t])
+    frac = np.asarray(frac, dtype=np.float64)
+    weights = np.empty((TAPS, *frac.shape))
+    term = np.empty(frac.shape)
+    for x, edge, near, centre in ((1.0 - frac, 0, 4, 3), (frac, 5, 1, 2)):
+        x2 = x * x
+        np.multiply(x2, x2, out=weights[edge])
+        weights[edge] *= x
+        out = weights[near]
+        np.subtract(26.0, np.multiply(50.0, x, out=out), out=out)
+        twenty_x2 = 20.0 * x2
+        out += twenty_x2
+        out += np.multiply(twenty_x2, x, out=term)
+        out -= np.multiply(twenty_x2, x2, out=term)
+        np.multiply(5.0, x2, out=term)
+        term *= x2
+        term *= x
+        out += term
+        out = weights[centre]
+        np.subtract(66.0, np.multiply(60.0, x2, out=out), out=out)
+        np.multiply(30.0, x2, out=term)
+        term *= x2
+        out += term
+        np.multiply(10.0, x2, out=term)
+        term *= x2
+        term *= x
+        out -= term
+    return weights
 
 
 def inside_range(coord: np.ndarray, size: int) -> np.ndarray:
@@ -138,18 +169,38 @@ def inside_range(coord: np.ndarray, size: int) -> np.ndarray:
     return (coord >= TAP_REACH) & (coord <= size - 1 - TAP_REACH)
 
 
+def bspline_lower(coord: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """The tap at ``floor`` (n,) intp, and 120 times the six weights (6, n), for source
+    coordinates along one axis [index units] (:func:`bspline_axis`); NaN reads as below the frame."""
+    # fmax takes TAP_REACH over NaN, where clipping would keep the NaN
+    clamped = np.minimum(np.fmax(coord, TAP_REACH), max(size - 1 - TAP_REACH, TAP_REACH))
+    # lower stays float64 until the end: clamped minus an intp array took 0.31 ms for
+    # 25 600 coordinates (a cast of each element), minus a float64 one 0.01 ms
+    lower = np.minimum(np.floor(clamped), size - 2 - TAP_REACH)
+    frac = clamped - lower  # exact, and >= 0
+    if size < 2 * TAP_REACH + 1:  # under 5 px all is clamped to TAP_REACH, and lower capped below it
+        np.minimum(frac, 1.0, out=frac)
+    return lower.astype(np.intp), bspline_weights120(frac)
+
+
+def bspline_taps(lower: np.ndarray, size: int) -> np.ndarray:
+    """The six tap indices (6, n) at lower - 2 .. lower + 3 (lower from :func:`bspline_lower`),
+    clipped into frames under 6 px; from 6 px on they all lie inside the frame."""
+    taps = lower[None, :] + np.arange(-TAP_REACH, TAP_REACH + 2)[:, None]
+    if size < TAPS:
+        np.clip(taps, 0, size - 1, out=taps)
+    return taps
+
+
 def bspline_axis(coord: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
     """Quintic B-spline taps for source coordinates along one axis [index units].
 
     Returns (tap indices (6, n), 120 times their weights (6, n)).  Coordinates outside
-    :func:`inside_range` are clamped into it (their samples are masked), and indices into
-    the frame, so that frames under 7 px still index safely.
+    :func:`inside_range`, NaN among them, are clamped into it (their samples are masked),
+    and indices into the frame, so that frames under 6 px still index safely.
     """
-    clamped = np.clip(coord, TAP_REACH, max(size - 1 - TAP_REACH, TAP_REACH))
-    lower = np.floor(clamped).astype(np.intp)
-    lower = np.minimum(lower, size - 2 - TAP_REACH)
-    taps = np.clip(lower[None, :] + np.arange(-TAP_REACH, TAP_REACH + 2)[:, None], 0, size - 1)
-    return taps, bspline_weights120(np.clip(clamped - lower, 0.0, 1.0))
+    lower, weights = bspline_lower(coord, size)
+    return bspline_taps(lower, size), weights
 
 
 def source_coordinates(motion: ScaleShift, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
