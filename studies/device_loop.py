@@ -1,19 +1,20 @@
 """The device in the loop of a flight: every frame to the device and to the host's reference.
 
 ``DeviceInTheLoop.tau_source`` is the flight's tau source (sim.flight.TauSource).  It
-sends each frame to the device with the IMU's reading in FRAME (sim.imu), hands the pair
-to the reference (studies.reference_worker, a process of its own) while the device
-computes, and returns a callable that waits for the device's answer.  A frame's row goes
-into frames.csv once both are in: at the next frame, or at once when the reference
-drives the trigger.
+sends each frame to the device with the IMU's reading in FRAME (sim.imu), makes the
+reference's estimate of it while the device computes, and returns a callable that waits
+for the device's answer.  (A worker thread for the reference was slower: it shares the
+interpreter with the flight, and the hand-overs cost more than the overlap gained, 242
+against 274 frames/s.)  A frame's row goes into frames.csv once both are in: at the
+next frame, or at once when the reference drives the trigger.
 
 The answer is a sim.latency.TauReading: the tau, the compute time the device reported
 (RESULT's compute in µs; the GAP8 cycle model's when it counts instructions instead, or
 when the device runs on the host, ``HOST_BUILDS``), and
 the round trip measured from sending the frame to taking its answer.  With ``lockstep``
 (``--latency measured``) the loop waits for each answer before the flight steps on, and
-makes the reference's estimate in this process only after it, so that the round trip is
-the link's and the device's alone, not the host's own stepping or estimating.
+makes the reference's estimate only after it, so that the round trip is the link's and
+the device's alone, not the host's own stepping or estimating.
 """
 
 from __future__ import annotations
@@ -26,12 +27,11 @@ import numpy as np
 
 from hil import Device, LinkClosed
 from hil.protocol import ResultFlag
-from reference import ESTIMATORS, Ema
+from reference import ESTIMATORS, Ema, estimate
 from reference.estimator import T_REF
 from sim.latency import TauReading
 from studies.device import EMA_ALPHA, TAU_CLAMP_S, connect, gap8_compute_s, imu_estimate_args
 from studies.flight_log import FlightLog, truth_row
-from studies.reference_worker import ReferenceWorker, estimates_of
 from studies.track import FlightTrack
 
 
@@ -67,10 +67,8 @@ class DeviceInTheLoop:
         self.prev: tuple[np.ndarray, object] | None = None  # (frame, truth)
         self.n_frames = self.lost = 0
         self.frames: list[np.ndarray] = []  # kept only with save_frames
-        self.pending: tuple[dict, object] | None = None  # (row, its estimates: see settled())
+        self.pending: tuple[dict, tuple | None] | None = None  # (row, its reference_estimates)
         self.first_frame_wall = self.last_frame_wall = None
-        # Started now, so that it is ready by the second frame: the flight builds its model meanwhile.
-        self.reference = None if lockstep else ReferenceWorker(self.settings, self.dt_s)
 
     def connect(self) -> None:
         """Open the device (HELLO, CONFIG) and frames.csv."""
@@ -101,10 +99,9 @@ class DeviceInTheLoop:
             self.link_lost(row, error)
             raise
         prev, self.prev = self.prev, (frame, truth)
-        estimates = None  # None, the estimates, or the frame's number while the reference worker has them
+        estimates = None
         if prev is not None and not self.lockstep:
-            self.reference.submit(prev[0], frame, imu_estimate_args(imu, self.imu), k)
-            estimates = k
+            estimates = self.reference_estimates(prev[0], frame, imu)
 
         def settle() -> TauReading:  # called by the flight once it has stepped ahead to the next frame
             nonlocal estimates
@@ -113,12 +110,10 @@ class DeviceInTheLoop:
             except LinkClosed as error:
                 self.link_lost(row, error, estimates)
                 raise
-            self.complete_pending()  # the frame before: the reference worker answers in order
             if prev is not None and estimates is None:  # lockstep: after the answer
-                estimates = estimates_of(prev[0], frame, self.dt_s, self.settings, imu_estimate_args(imu, self.imu))
-            if self.settings["refine"] and self.modelled(answer):  # charged the reference's passes
-                estimates = self.settled(estimates)
+                estimates = self.reference_estimates(prev[0], frame, imu)
             self.record_answer(row, answer)
+            self.complete_pending()
             self.pending = (row, estimates)
             if self.trigger == "reference":
                 self.complete_pending()
@@ -130,24 +125,23 @@ class DeviceInTheLoop:
 
         return settle() if self.lockstep else settle
 
-    def settled(self, estimates):
-        """A frame's estimates (see tau_source): taken from the reference worker when it has them."""
-        return self.reference.take(estimates) if isinstance(estimates, int) else estimates
+    def reference_estimates(self, prev: np.ndarray, frame: np.ndarray, imu):
+        """The reference's estimate of the frame (with the IMU when corrected) and, when
+        corrected, its estimate without the IMU (else None)."""
+        corrected = estimate(prev, frame, self.dt_s, **self.settings, **imu_estimate_args(imu, self.imu))
+        if self.imu != "corrected" or imu is None:
+            return corrected, None
+        return corrected, estimate(prev, frame, self.dt_s, **self.settings)
 
     def compute_s(self, answer, estimates) -> float:
         """The device's reported compute time [s]; the GAP8 model's when it reports
         instructions or its time is its host's, charged the refinement passes the reference
         ran on the same frames (``estimates``; the most passes on the first frame)."""
-        if self.modelled(answer):
-            passes = estimates[0].passes if isinstance(estimates, tuple) else None
-            return gap8_compute_s(self.estimator, passes=passes, imu=self.imu == "corrected")
-        return answer.result.compute * 1e-6
-
-    def modelled(self, answer) -> bool:
-        """Whether the answer's compute time is the GAP8 model's: the device runs on the host,
-        counts instructions, or did not answer."""
         result = answer.result
-        return self.host_timed or result is None or bool(result.flags & ResultFlag.COMPUTE_INSTRUCTIONS)
+        if self.host_timed or result is None or result.flags & ResultFlag.COMPUTE_INSTRUCTIONS:
+            passes = estimates[0].passes if estimates is not None else None
+            return gap8_compute_s(self.estimator, passes=passes, imu=self.imu == "corrected")
+        return result.compute * 1e-6
 
     def record_answer(self, row: dict, answer) -> None:
         """The device's answer into the frame's row."""
@@ -167,7 +161,6 @@ class DeviceInTheLoop:
             return
         row, estimates = self.pending
         self.pending = None
-        estimates = self.settled(estimates)
         if estimates is not None:
             result, uncorrected = estimates
             row.update(ref_tau_s=result.tau_s, ref_of_x_per_s=result.of_x_per_s,
@@ -190,13 +183,9 @@ class DeviceInTheLoop:
         self.complete_pending()
 
     def close(self) -> None:
-        """Log the last row, close frames.csv, the device and the reference worker."""
-        try:
-            if self.log is not None:
-                self.complete_pending()
-                self.log.close()
-        finally:
-            if self.device is not None:
-                self.device.close()
-            if self.reference is not None:
-                self.reference.close()
+        """Log the last row, close frames.csv and the device."""
+        if self.log is not None:
+            self.complete_pending()
+            self.log.close()
+        if self.device is not None:
+            self.device.close()
