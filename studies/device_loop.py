@@ -5,9 +5,10 @@ sends each frame to the device with the IMU's reading in FRAME (sim.imu), makes 
 reference's estimate of it while the device computes, and returns a callable that waits
 for the device's answer.  (A worker thread for the reference was slower: it shares the
 interpreter with the flight, and the hand-overs cost more than the overlap gained, 242
-against 274 frames/s; a process of its own, sent each frame once and answering four
-figures, was slower too, 186 against 249 frames/s: on 2 cores the device has the other.)  A frame's row goes into frames.csv once both are in: at the
-next frame, or at once when the reference drives the trigger.
+against 274 frames/s.  A process of its own, sent each frame once and answering four
+figures, was slower too, 186 against 249 frames/s: on 2 cores the device has the
+other.)  A frame's row goes into frames.csv once both are in: at the next frame, or at
+once when the reference drives the trigger.
 
 The answer is a sim.latency.TauReading: the tau, the compute time the device reported
 (RESULT's compute in µs; the GAP8 cycle model's when it counts instructions instead, or
