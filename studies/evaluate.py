@@ -20,6 +20,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from studies.executors import executor_or_local, map_rollouts
+from studies.output import figure, preload_pyplot
 from studies.learn import provenance
 from studies.rollout import RolloutSpec
 
@@ -92,6 +93,7 @@ def run(spec: RolloutSpec, flights: int = 100, seed: int = 0, out: Path = Path("
     if flights < 1:
         raise ValueError(f"--flights must be >= 1, got {flights}")
     specs = [replace(spec, seed=seed + k) for k in range(flights)]
+    preload_pyplot()  # while the flights run, for evaluate.png at the end
     with executor_or_local(executor, workers) as pool:
         results = map_rollouts(specs, pool, progress)
         if video_first:
@@ -148,25 +150,18 @@ def markdown(summary: dict) -> list[str]:
 
 def plot(out: Path, summary: dict) -> None:
     """evaluate.png: each verdict's rate with its 95 % interval, the thesis's beside them."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(5.5, 3.8))
-    names = [k for k in summary["rates"] if k != "clean"]
-    values = [summary["rates"][k]["rate"] for k in names]
-    errors = [[v - summary["rates"][k]["ci95"][0] for k, v in zip(names, values)],
-              [summary["rates"][k]["ci95"][1] - v for k, v in zip(names, values)]]
-    colours = ["tab:green", "tab:orange", "tab:purple", "tab:red"][:len(names)]
-    ax.bar(names, values, yerr=errors, capsize=6, color=colours, alpha=0.8, label="this policy (95 % CI)")
-    for k, name in enumerate(names):
-        if name in THESIS:
-            ax.plot([k - 0.4, k + 0.4], [THESIS[name]] * 2, "k--", label="thesis (camera)" if k == 0 else None)
-    ax.set_ylim(0, 1)
-    ax.set_ylabel("rate")
-    ax.set_title(f"{summary['flights']} flights")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "evaluate.png", dpi=110)
-    plt.close(fig)
+    margins = {"left": 0.13, "right": 0.97, "top": 0.91, "bottom": 0.09}
+    with figure(out / "evaluate.png", margins=margins, figsize=(5.5, 3.8)) as (fig, ax):
+        names = [k for k in summary["rates"] if k != "clean"]
+        values = [summary["rates"][k]["rate"] for k in names]
+        errors = [[v - summary["rates"][k]["ci95"][0] for k, v in zip(names, values)],
+                  [summary["rates"][k]["ci95"][1] - v for k, v in zip(names, values)]]
+        colours = ["tab:green", "tab:orange", "tab:purple", "tab:red"][:len(names)]
+        ax.bar(names, values, yerr=errors, capsize=6, color=colours, alpha=0.8, label="this policy (95 % CI)")
+        for k, name in enumerate(names):
+            if name in THESIS:
+                ax.plot([k - 0.4, k + 0.4], [THESIS[name]] * 2, "k--", label="thesis (camera)" if k == 0 else None)
+        ax.set_ylim(0, 1)
+        ax.set_ylabel("rate")
+        ax.set_title(f"{summary['flights']} flights")
+        ax.legend(fontsize=8)

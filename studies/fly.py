@@ -43,7 +43,7 @@ from studies.device_loop import DeviceInTheLoop
 from studies.fly_plot import plot_tau
 from studies.fly_summary import build_summary
 from studies.interrupt import Interrupted, StopRequest, stop_on_signals
-from studies.output import write_csv
+from studies.output import preload_pyplot, write_csv
 from studies.track import TRACK_COLUMNS
 
 TRIGGERS = ("device", "reference", "truth")
@@ -188,7 +188,7 @@ def run(options: FlyOptions | None = None, progress=None, **overrides) -> dict:
     out = Path(options.out)
     out.mkdir(parents=True, exist_ok=True)
     emulator = EmulatorProcess(builtin_device_command()) if options.device is None else None
-    threading.Thread(target=preload_plotting, daemon=True).start()  # beside the flight, not after it
+    preload_pyplot()  # beside the flight, not after it
     finished = False
     try:
         # A device on the host (the built-in one, or any tauhil emulate) reports its host's compute
@@ -203,13 +203,6 @@ def run(options: FlyOptions | None = None, progress=None, **overrides) -> dict:
     finally:
         if emulator is not None:
             emulator.release() if finished else emulator.stop()
-
-
-def preload_plotting() -> None:
-    """Import matplotlib (0.4 s of CPU) while the flight runs, so that tau.png is drawn at once."""
-    from studies.output import pyplot
-
-    pyplot()
 
 
 def fly_logged(options: FlyOptions, config: FlightConfig, loop: DeviceInTheLoop) -> dict:

@@ -26,7 +26,10 @@ import numpy as np
 
 from studies import ephe
 from studies.executors import executor_or_local, map_rollouts
+from studies.output import figure, preload_pyplot
 from studies.rollout import RolloutSpec
+
+MARGINS = {"left": 0.1, "right": 0.97, "top": 0.92, "bottom": 0.12}  # the plots' (output.figure)
 
 ROLLOUT_COLUMNS = ["episode", "rollout", "theta0", "theta1", "tau_cr_s", "my_n_mm", "seed", "reward", "verdict",
                    "pads_attached", "body_contact", "rotor_contact", "strike_s", "hold_s", "impact_pitch_deg",
@@ -59,6 +62,7 @@ def run(config: LearnConfig = LearnConfig(), out: Path = Path("results/learn"), 
     history, rows = [(distribution.mu.copy(), distribution.sigma.copy())], []
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    preload_pyplot()  # while the rollouts run, for the plots at the end
     try:
         with executor_or_local(executor, workers) as pool:
             for episode in range(config.episodes):
@@ -144,33 +148,23 @@ def provenance(conditions: RolloutSpec) -> dict:
 
 def plot(out: Path, rows: list[dict], history: list) -> None:
     """convergence.png and rewards.png."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     episodes = np.arange(len(history))
     mu = np.array([m for m, _ in history])
     sigma = np.array([s for _, s in history])
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for i, (label, colour) in enumerate((("10 tau_cr [s]", "tab:blue"), ("My [N mm]", "tab:orange"))):
-        ax.plot(episodes, mu[:, i], "--", color=colour, label=label)
-        ax.fill_between(episodes, mu[:, i] - 2 * sigma[:, i], mu[:, i] + 2 * sigma[:, i], color=colour, alpha=0.2)
-    ax.set_xlabel("episode")
-    ax.set_ylabel("policy parameter (mean ± 2σ)")
-    ax.set_title("Policy convergence (thesis Fig. 3.13)")
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(out / "convergence.png", dpi=110)
-    plt.close(fig)
-    fig, ax = plt.subplots(figsize=(7, 4))
-    ax.plot([r["episode"] for r in rows], [r["reward"] for r in rows], ".", alpha=0.6, label="rollout")
-    means = [np.mean([r["reward"] for r in rows if r["episode"] == k]) for k in range(len(history) - 1)]
-    ax.plot(range(len(means)), means, "-", color="black", label="episode mean")
-    ax.set_xlabel("episode")
-    ax.set_ylabel("reward")
-    ax.set_title("Reward per rollout (thesis Fig. 3.14)")
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(out / "rewards.png", dpi=110)
-    plt.close(fig)
+    with figure(out / "convergence.png", margins=MARGINS, figsize=(7, 4)) as (fig, ax):
+        for i, (label, colour) in enumerate((("10 tau_cr [s]", "tab:blue"), ("My [N mm]", "tab:orange"))):
+            ax.plot(episodes, mu[:, i], "--", color=colour, label=label)
+            ax.fill_between(episodes, mu[:, i] - 2 * sigma[:, i], mu[:, i] + 2 * sigma[:, i], color=colour,
+                            alpha=0.2)
+        ax.set_xlabel("episode")
+        ax.set_ylabel("policy parameter (mean ± 2σ)")
+        ax.set_title("Policy convergence (thesis Fig. 3.13)")
+        ax.legend()
+    with figure(out / "rewards.png", margins=MARGINS, figsize=(7, 4)) as (fig, ax):
+        ax.plot([r["episode"] for r in rows], [r["reward"] for r in rows], ".", alpha=0.6, label="rollout")
+        means = [np.mean([r["reward"] for r in rows if r["episode"] == k]) for k in range(len(history) - 1)]
+        ax.plot(range(len(means)), means, "-", color="black", label="episode mean")
+        ax.set_xlabel("episode")
+        ax.set_ylabel("reward")
+        ax.set_title("Reward per rollout (thesis Fig. 3.14)")
+        ax.legend()

@@ -8,6 +8,7 @@ start-up.
 from __future__ import annotations
 
 import csv
+import threading
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -46,6 +47,13 @@ def pyplot():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def preload_pyplot() -> None:
+    """Import matplotlib.pyplot in a thread of its own, while a run's work goes on (0.4-0.5 s
+    of CPU that a flight or a learning run's waiting main thread has to spare), so that
+    its figures are drawn at once when it ends."""
+    threading.Thread(target=pyplot, daemon=True, name="tauhil-pyplot").start()
 
 
 @contextmanager
