@@ -26,9 +26,10 @@ where their targets were set: they measure the executors and caches, whose fixed
 the realistic simulator's longer rollouts (150 frames from hover, several sub-frames a
 frame) would hide.
 
-``--imu ignored`` flies the estimators without the IMU's corrections, as the first version
-did: on the first simulator the camera never turns, and refine3's homography warp then
-only costs time.
+The estimators fly without the IMU's corrections unless ``--imu corrected``: so did the
+first version, whose runs set the targets, and on the first simulator the camera never
+turns, so refine3's homography warp (reference.imu) would only cost time there (the
+grid takes 1.8x as long with it).
 
     .venv/bin/python bench/learn.py [--tau-source refine3] [--imu corrected|ignored]
                                     [--parts cache workers dask realism study] [--repeats 3]
@@ -101,8 +102,9 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tau-source", default="refine3")
     parser.add_argument("--episodes", type=int, default=20)
-    parser.add_argument("--imu", choices=("corrected", "ignored"), default="corrected",
-                        help="what the estimators do with the IMU (tauhil learn --imu; default corrected)")
+    parser.add_argument("--imu", choices=("corrected", "ignored"), default="ignored",
+                        help="what the estimators do with the IMU (tauhil learn --imu; default ignored, as the "
+                             "first version, whose runs set the targets)")
     parser.add_argument("--parts", nargs="+", choices=PARTS, default=["cache", "workers", "dask", "realism"])
     parser.add_argument("--repeats", type=int, default=3, help="pairs per comparison (default 3)")
     args = parser.parse_args()
