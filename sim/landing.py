@@ -174,10 +174,11 @@ class Perching:
         low-passed over the catch's own time constant, HOLD_FILTER_S: the solver arrests a
         caught pad's rebound within a step or two, an impulse a real catch spreads over its
         engagement."""
-        data = self.data
+        data, outcome = self.data, self.outcome
         gain = P.TIMESTEP_S / HOLD_FILTER_S
-        equality = np.flatnonzero(data.efc_type[:data.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
-        ids, forces = data.efc_id[equality].tolist(), data.efc_force[equality].tolist()
+        # MuJoCo puts the equality rows first in the constraint arrays, ne of them (mjData.ne)
+        ids, forces = data.efc_id[:data.ne].tolist(), data.efc_force[:data.ne].tolist()
+        released = False
         for i, eq in enumerate(self.equalities):
             if not self.stuck[i]:
                 continue
@@ -185,13 +186,15 @@ class Perching:
             fx, fy, fz = rows if len(rows) == 3 else (0.0, 0.0, 0.0)
             pull = math.sqrt(fx * fx + fy * fy + max(fz, 0.0) ** 2)  # efc z > 0: the pad holds the vehicle up
             self.pull_n[i] += (pull - self.pull_n[i]) * gain
-            self.outcome.max_pull_n = max(self.outcome.max_pull_n, self.pull_n[i])
+            outcome.max_pull_n = max(outcome.max_pull_n, self.pull_n[i])
             if self.pull_n[i] > self.physics.hold_max_n:
                 data.eq_active[eq] = 0
                 self.stuck[i] = False
                 self.catch_times[i] = math.nan
-                self.outcome.releases += 1
-        self.settle_count()
+                outcome.releases += 1
+                released = True
+        if released:  # else the count stands
+            self.settle_count()
 
     @property
     def holding(self) -> bool:
