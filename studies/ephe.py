@@ -16,7 +16,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import truncnorm
 
 LOWER = np.array([0.0, 0.0])
 UPPER = np.array([6.0, 10.0])
@@ -35,6 +34,8 @@ class PolicyDistribution:
 
     def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:
         """(n, 2) policies within the bounds."""
+        from scipy.stats import truncnorm  # here: importing scipy.stats costs 1.3 s, which evaluate need not pay
+
         sigma = np.maximum(self.sigma, 1e-12)  # a collapsed σ samples its μ
         a, b = (LOWER - self.mu) / sigma, (UPPER - self.mu) / sigma
         return np.column_stack([truncnorm.rvs(a[i], b[i], loc=self.mu[i], scale=sigma[i], size=n, random_state=rng)
