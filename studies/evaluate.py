@@ -20,8 +20,8 @@ from dataclasses import replace
 from pathlib import Path
 
 from studies.executors import executor_or_local, map_rollouts
-from studies.output import figure, preload_pyplot
 from studies.learn import provenance
+from studies.output import figure, preload_pyplot
 from studies.rollout import RolloutSpec
 
 Z_95 = 1.959963984540054
