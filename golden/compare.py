@@ -41,9 +41,12 @@ REFERENCE_TOLERANCES: dict[str, Tolerance] = {
     "tau_s": Tolerance(1e-9, 0.0, "1/theta_z"),
     "cond": Tolerance(1e-6, 0.0, "SVD of a 3x3 matrix, LAPACK-dependent"),
     "t_ref_s": Tolerance(1e-12, 0.0, "timestamps"),
+    # The truth's rotations go through NumPy's @, whose last bits follow the BLAS kernel
+    # the CPU selects: flow that is zero by symmetry then reads ±5e-17 1/s on one machine
+    # and 0 on another, so the flows get a floor of 1e-12 1/s.
     "truth_tau_s": Tolerance(1e-12, 0.0, "analytic truth"),
-    "truth_of_x_per_s": Tolerance(1e-12, 0.0, "analytic truth"),
-    "truth_of_y_per_s": Tolerance(1e-12, 0.0, "analytic truth"),
+    "truth_of_x_per_s": Tolerance(1e-12, 1e-12, "analytic truth; floor of 1e-12 1/s"),
+    "truth_of_y_per_s": Tolerance(1e-12, 1e-12, "analytic truth; floor of 1e-12 1/s"),
 }
 
 
@@ -64,10 +67,20 @@ pass)."""
 WARP_WEIGHT_STEP_PX = 1.0 / 256.0  # the floor's unit, kept from the Q0.8 weights (Q0.12 weights step 1/4096 px)
 
 
+TRUTH_TOLERANCES = {name: tolerance for name, tolerance in REFERENCE_TOLERANCES.items() if name.startswith("truth_")}
+"""The analytic truth, which the check computes on its own host whatever the device."""
+
+
 def device_tolerances(refine: int, fps: float, f_px: float, imu: bool = False) -> dict[str, Tolerance]:
     """Tolerances for a device's outputs: sums and flags exact, flow within float32 or
-    fixed-point error.  With refinement or the IMU, flow that is near zero gets a floor
-    of two weight steps of image shift per frame: 2 (1/256 px) fps / f_px [1/s]."""
+    fixed-point error, the truth as for the reference.  With refinement or the IMU, flow
+    that is near zero gets a floor of two weight steps of image shift per frame:
+    2 (1/256 px) fps / f_px [1/s]."""
+    return {**TRUTH_TOLERANCES, **device_flow_tolerances(refine, fps, f_px, imu)}
+
+
+def device_flow_tolerances(refine: int, fps: float, f_px: float, imu: bool) -> dict[str, Tolerance]:
+    """device_tolerances' for the flow and tau."""
     if imu:
         floor = 2.0 * WARP_WEIGHT_STEP_PX * fps / f_px
         return {"tau_s": Tolerance(DEVICE_IMU_RTOL, 0.0, "fixed-point IMU arithmetic"),

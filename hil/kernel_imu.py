@@ -66,16 +66,52 @@ def as_f32(values) -> np.ndarray:
     return np.asarray(values, dtype=np.float32).reshape(3)
 
 
+def fma_f32(a, b, c) -> np.float32:
+    """a · b + c for float32 a, b, c with one rounding to float32, as C's fmaf (and
+    firmware/core/exact_f32.c).  The product is exact in float64 and the sum's error is
+    exact by Knuth's two-sum, so rounding the float64 sum to float32 is right except at a
+    float32 midpoint, where the error's sign decides."""
+    a, b, c = float(a), float(b), float(c)
+    product = a * b
+    total = product + c
+    with np.errstate(over="ignore"):  # beyond float32's range: inf, as in C
+        rounded = F32(total)
+    if not math.isfinite(total):
+        return rounded
+    back = total - product
+    error = (product - (total - back)) + (c - back)
+    if error != 0.0 and float(rounded) != total:
+        up, down = (np.nextafter(rounded, F32(math.inf)), rounded) if float(rounded) < total else \
+            (rounded, np.nextafter(rounded, F32(-math.inf)))
+        if total == (float(up) + float(down)) / 2.0:  # a midpoint: the exact value lies beyond it
+            rounded = up if error > 0 else down
+    return rounded
+
+
+def rotate_f32(r: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """R v in float32, each row's products summed as the C does (firmware/core/imu.c,
+    tauhil_rotate_f32), not through ``@``, whose bits depend on the BLAS kernel a CPU
+    selects."""
+    r, v = r.astype(np.float32, copy=False), np.asarray(v, dtype=np.float32)
+    return np.array([F32(0) + ((r[0, 0] * v[0] + r[0, 1] * v[1]) + r[0, 2] * v[2]),
+                     F32(0) + ((r[1, 0] * v[0] + r[1, 1] * v[1]) + r[1, 2] * v[2]),
+                     F32(0) + fma_f32(r[2, 2], v[2], fma_f32(r[2, 0], v[0], r[2, 1] * v[1]))], dtype=np.float32)
+
+
 def rotation_f32(gyro: np.ndarray, dt: np.float32) -> np.ndarray:
-    """exp([ω]× dt) in float32 by Rodrigues' formula."""
+    """exp([ω]× dt) in float32 by Rodrigues' formula, I + sin θ K + (1 - cos θ) K², with
+    K² by fused multiply-adds in the C's order (firmware/core/imu.c), not ``@``."""
     r = gyro * dt
     angle = F32(math.sqrt(float(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])))
     if angle == 0:
         return np.eye(3, dtype=np.float32)
     k = r / angle
     cross = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]], dtype=np.float32)
+    squared = np.array([[fma_f32(cross[i, 2], cross[2, j], fma_f32(cross[i, 1], cross[1, j],
+                                                                    fma_f32(cross[i, 0], cross[0, j], 0.0)))
+                         for j in range(3)] for i in range(3)], dtype=np.float32)
     return (np.eye(3, dtype=np.float32) + F32(math.sin(angle)) * cross
-            + F32(1.0 - math.cos(angle)) * (cross @ cross)).astype(np.float32)
+            + F32(1.0 - math.cos(angle)) * squared).astype(np.float32)
 
 
 class Imu:
@@ -121,7 +157,7 @@ class Imu:
         """The normal at t_ref, turned back by the rotation still to come before curr."""
         if t_ref == 1.0:
             return self.normal
-        return rotation_f32(self.gyro, self.dt * F32(1.0 - t_ref)) @ self.normal
+        return rotate_f32(rotation_f32(self.gyro, self.dt * F32(1.0 - t_ref)), self.normal)
 
 
 def weight_q14(normal: np.ndarray, f: np.float32, x2, y2):
@@ -214,7 +250,7 @@ def theta_at(v: np.ndarray, imu: Imu, t_ref: float) -> np.ndarray:
     if t_ref != 1.0:
         back = imu.dt * F32(1.0 - t_ref)
         n_ref = imu.normal_at(t_ref)
-        turned = rotation_f32(imu.gyro, back) @ v
+        turned = rotate_f32(rotation_f32(imu.gyro, back), v)
         v = (turned * (n_ref[2] / (n[2] + (n[0] * v[0] + n[1] * v[1] + n[2] * v[2]) * back))).astype(np.float32)
     return np.array([-v[0], -v[1], v[2]], dtype=np.float32) + F32(0)
 

@@ -203,6 +203,20 @@ def test_fused_multiply_add_rounds_once(a, b, c):
     assert bits(got) == bits(expected), f"fma({a!r}, {b!r}, {c!r})"
 
 
+@given(finite_f32, finite_f32, st.one_of(finite_f32, st.just(np.float32(-0.0))))
+@example(np.float32(1.0), np.float32(2.0**-25), np.float32(1.0))  # a float64 sum at a float32 midpoint, error 0
+@example(np.float32(1.0 + 2.0**-23), np.float32(2.0**-24), np.float32(1.0))  # above the midpoint: rounds up
+@example(np.float32(1.0), np.float32(-1.0), np.float32(1.0))  # exact cancellation: +0
+def test_the_specifications_fused_multiply_add_is_the_firmwares(a, b, c):
+    # hil.kernel_imu computes the 3x3 products with it, as firmware/core/imu.c does, so
+    # that its bits do not depend on the BLAS kernel the CPU selects for NumPy's @.
+    from hil.kernel_imu import fma_f32
+
+    got = fma_f32(a, b, c)
+    firmware = c_function("tauhil_fma_f32", ctypes.c_float, [ctypes.c_float] * 3)(a, b, c)
+    assert bits(got) == bits(np.float32(firmware)), f"fma({a!r}, {b!r}, {c!r})"
+
+
 float32_bits = st.integers(0, 2**32 - 1).map(lambda word: np.uint32(word).view(np.float32))
 """Any float32 by its bits: every exponent, subnormals, infinities and NaNs alike."""
 

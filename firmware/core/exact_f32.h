@@ -1,9 +1,9 @@
 /*
  * float32 operations that hil/kernel_imu.py performs and C's soft float has no exact
  * counterpart for, computed in integers: a correctly rounded square root, a fused
- * multiply-add (NumPy's 3x3 float32 products go through OpenBLAS, whose kernels fuse:
- * imu.c), sin and 1 - cos of a float32 angle as float64 rounded to float32 (Python's
- * math.sin and math.cos), and np.round to an integer.
+ * multiply-add (the 3x3 float32 products fuse in a fixed order: imu.c), sin and 1 - cos
+ * of a float32 angle as float64 rounded to float32 (Python's math.sin and math.cos), and
+ * np.round to an integer.
  */
 #ifndef TAUHIL_EXACT_F32_H
 #define TAUHIL_EXACT_F32_H

@@ -3,11 +3,13 @@
  * are C's, one at a time in Python's order (build with -ffp-contract=off); Python's
  * float64 ones are wide.h's; math.sqrt, sin and cos of a float32 are exact_f32.h's.
  *
- * NumPy's float32 3x3 products go through OpenBLAS, and on this machine (its Haswell
- * and SkylakeX kernels) they fuse multiplies and adds: each entry of a matrix product is
- * fma(a_i2, b_2j, fma(a_i1, b_1j, fma(a_i0, b_0j, 0))), and a matrix-vector product's
- * rows 0 and 1 are 0 + ((a_0 v_0 + a_1 v_1) + a_2 v_2), row 2 0 + fma(a_22, v_2,
- * fma(a_20, v_0, a_21 v_1)) (tests/test_firmware_kernel.py checks both against NumPy).
+ * The 3x3 float32 products fuse multiplies and adds in a fixed order: each entry of a
+ * matrix product is fma(a_i2, b_2j, fma(a_i1, b_1j, fma(a_i0, b_0j, 0))), and a
+ * matrix-vector product's rows 0 and 1 are 0 + ((a_0 v_0 + a_1 v_1) + a_2 v_2), row 2
+ * 0 + fma(a_22, v_2, fma(a_20, v_0, a_21 v_1)): the order of OpenBLAS's Haswell and
+ * SkylakeX kernels, which NumPy's @ used where the kernel was first written.  Other
+ * BLAS kernels (AMD Zen's) round differently, so hil.kernel_imu computes these products
+ * itself in this order (fma_f32, rotate_f32, rotation_f32) instead of through @.
  */
 #include "imu.h"
 
