@@ -37,14 +37,19 @@ UNMIX = np.linalg.inv(MIX)
 
 def rotor_thrusts(thrust_n: float, moment_n_m) -> np.ndarray:
     """Per-rotor thrusts [N] for a collective thrust and body moment, clipped to the motors' range."""
-    mx, my, mz = np.asarray(moment_n_m, dtype=float).tolist()
-    return np.array([min(max(a * thrust_n + b * mx + c * my + d * mz, 0.0), P.MAX_THRUST_N)
-                     for a, b, c, d in UNMIX_ROWS])
+    return np.array(rotor_thrust_list(thrust_n, moment_n_m))
+
+
+def rotor_thrust_list(thrust_n: float, moment_n_m) -> list[float]:
+    """:func:`rotor_thrusts` as a list of floats, the same values (sim.vehicle's per-step form)."""
+    mx, my, mz = moment_n_m.tolist() if isinstance(moment_n_m, np.ndarray) else map(float, moment_n_m)
+    return [min(max(a * thrust_n + b * mx + c * my + d * mz, 0.0), MAX_THRUST_N) for a, b, c, d in UNMIX_ROWS]
 
 
 UNMIX_ROWS = tuple(tuple(row) for row in UNMIX.tolist())
 GAIN_XY, GAIN_Z = P.KD_XY, P.KD_Z
 WEIGHT_N = P.MASS_KG * P.GRAVITY_M_S2
+MAX_THRUST_N = P.MAX_THRUST_N
 
 
 def velocity_control(rotation: np.ndarray, velocity: np.ndarray, body_rates: np.ndarray,
@@ -87,21 +92,41 @@ def flip_moment(my_n_mm: float) -> np.ndarray:
 
 
 class Motors:
-    """Four rotors with first-order lag: thrust [N] approaches the command at 1/tau."""
+    """Four rotors with first-order lag: thrust [N] approaches the command at 1/tau.
+
+    The thrusts are kept as a list of four floats (``thrusts``), a new list each step:
+    sim.vehicle steps the motors 2,000 times a simulated second, and building a NumPy
+    array each time cost more than the arithmetic (``thrust_n`` is that list as an array).
+    """
 
     def __init__(self, initial_n: float = 0.0) -> None:
-        self.thrust_n = np.full(4, initial_n)
+        self.thrusts = [float(initial_n)] * 4
         self.gains: dict[float, tuple[float, float]] = {}
+
+    @property
+    def thrust_n(self) -> np.ndarray:
+        """The rotors' thrusts [N], (4,)."""
+        return np.array(self.thrusts)
+
+    @thrust_n.setter
+    def thrust_n(self, value) -> None:
+        self.thrusts = np.asarray(value, dtype=float).tolist()
 
     def step(self, command_n: np.ndarray, dt_s: float) -> np.ndarray:
         """Advance the thrusts [N] by ``dt_s`` toward ``command_n``; returns them."""
-        if dt_s not in self.gains:  # exact discretisation of the lag, per direction
-            self.gains[dt_s] = (1.0 - math.exp(-dt_s / P.MOTOR_TAU_UP_S), 1.0 - math.exp(-dt_s / P.MOTOR_TAU_DOWN_S))
-        up, down = self.gains[dt_s]
+        return np.array(self.advance(command_n, dt_s))
+
+    def advance(self, command_n, dt_s: float) -> list[float]:
+        """:meth:`step` with the thrusts returned as the list ``thrusts`` (not to be changed)."""
+        gains = self.gains.get(dt_s)
+        if gains is None:  # exact discretisation of the lag, per direction
+            gains = self.gains[dt_s] = (1.0 - math.exp(-dt_s / P.MOTOR_TAU_UP_S),
+                                        1.0 - math.exp(-dt_s / P.MOTOR_TAU_DOWN_S))
+        up, down = gains
         # Four scalars: plain floats are ~5x faster than NumPy's per-call overhead, same arithmetic.
-        commands = command_n.tolist() if isinstance(command_n, np.ndarray) else list(command_n)
-        self.thrust_n = np.array([t + (c - t) * (up if c > t else down) for c, t in zip(commands, self.thrust_n.tolist())])
-        return self.thrust_n
+        commands = command_n.tolist() if isinstance(command_n, np.ndarray) else command_n
+        self.thrusts = thrusts = [t + (c - t) * (up if c > t else down) for c, t in zip(commands, self.thrusts)]
+        return thrusts
 
 
 def rotor_drag_n(rotation: np.ndarray, velocity: np.ndarray, thrusts_n) -> tuple[float, float, float]:

@@ -22,7 +22,7 @@ import numpy as np
 
 from sim import params as P
 from sim.config import FlightConfig
-from sim.control import CONTROL_SUBSTEPS, LaunchProfile, Motors, flip_moment, rotor_drag_n, rotor_thrusts, \
+from sim.control import CONTROL_SUBSTEPS, LaunchProfile, Motors, flip_moment, rotor_drag_n, rotor_thrust_list, \
     velocity_control
 from sim.exposure import FrameClock, Recorder
 from sim.landing import Outcome, Perching, PerchingState
@@ -32,6 +32,9 @@ from sim.spread import StartState, draw_start, quat_from_roll_pitch
 MIN_DEPTH_TRACKED_M = 0.1  # the reward's d_min is updated only while farther than this (docs/MODEL.md, "Learning")
 SETTLE_S = 0.6  # simulated time after the first contact before the outcome is read
 MAX_TIME_S = 4.0
+TIMESTEP_S = P.TIMESTEP_S
+mj_step = mujoco.mj_step
+NO_THRUST = (0.0, 0.0, 0.0, 0.0)  # the rotor command once the motors are cut [N]
 
 
 class FlightResult:
@@ -66,13 +69,13 @@ def steady_attitude(quat: np.ndarray, velocity: np.ndarray) -> tuple[np.ndarray,
 class SavedState:
     """What Flight.save() keeps beside MuJoCo's data (Flight.saved_data), so that stepping
     ahead of a tau still being computed can go back: the motors' lagging thrust and the
-    rotor command [N per rotor], the physics step count, the controller's and the flip's
+    rotor command [N per rotor, four floats], the physics step count, the controller's and the flip's
     switches and scheduled step, whether the flight ended, the closest clearance so far
     [m], the velocity set-point [m/s, world] and feed-forward force [N, world], and the
     perching's own state (sim.landing.Perching.save())."""
 
-    thrust_n: np.ndarray
-    command: np.ndarray
+    thrust_n: list[float]
+    command: list[float] | tuple[float, ...]
     step_count: int
     control_switched: bool
     flip_on: bool
@@ -94,6 +97,7 @@ class Flight:
         self.model = model = model if model is not None else build(config.pattern, config.ceiling_m, config.camera,
                                                                    config.physics.gear)
         self.data = data = mujoco.MjData(model)
+        self.ctrl, self.qpos = data.ctrl, data.qpos  # views, made once (step())
         self.start = start = draw_start(config.spread, config.velocity_m_s, config.fps, config.pattern.tile_m,
                                         config.seed)
         depth = config.start_depth_m + start.depth_extra_m
@@ -112,8 +116,9 @@ class Flight:
         self.perching = Perching(model, data, config.ceiling_m, config.physics)
         self.motors = Motors(thrust_n)
         self.result = FlightResult(self.perching.outcome, start)
-        self.flip_command = rotor_thrusts(0.0, flip_moment(config.my_n_mm))
-        self.command = np.zeros(4)
+        # Commands are kept as four floats (the motors step on them 2,000 times a simulated second)
+        self.flip_command = rotor_thrust_list(0.0, flip_moment(config.my_n_mm))
+        self.command = NO_THRUST
         self.step_count = 0
         self.flip_step: int | None = None
         self.triggered = self.flip_on = self.control_switched = False
@@ -135,7 +140,7 @@ class Flight:
         rotor drag until the next control step (500 Hz: the drag changes with the velocity
         and the rotors' lagging thrust, both slow beside 2 ms)."""
         data = self.data
-        drag = self.apply_drag(self.motors.thrust_n.tolist()) if self.drag else (0.0, 0.0, 0.0)
+        drag = self.apply_drag(self.motors.thrusts) if self.drag else (0.0, 0.0, 0.0)
         if not self.triggered:
             if self.profile is not None:
                 wanted, accel = self.profile.at(float(data.time))
@@ -147,32 +152,38 @@ class Flight:
             if self.drag:  # cancel the drag as the Crazyflie's integral terms would
                 force = (force[0] - drag[0], force[1] - drag[1], force[2] - drag[2])
             thrust, moment = velocity_control(rotation, qvel[:3], qvel[3:6], self.velocity_wanted, force)
-            self.command = rotor_thrusts(thrust, moment)
+            self.command = rotor_thrust_list(thrust, moment)
         elif self.flip_on:
             self.command = self.flip_command
         else:
-            self.command = np.zeros(4)
+            self.command = NO_THRUST
 
     def step(self) -> None:
-        """One physics step with control; sets ``ended`` when the flight is over."""
+        """One physics step with control; sets ``ended`` when the flight is over.
+
+        A flight runs ~2,450 of these a rollout, so MuJoCo's arrays are read through views
+        made once (``ctrl``, ``qpos``: MjData keeps its buffers for its lifetime, and
+        restore() copies into them) rather than made anew at each access."""
         data = self.data
-        if self.flip_step is not None and not self.triggered and self.step_count >= self.flip_step:
+        step = self.step_count
+        if self.flip_step is not None and not self.triggered and step >= self.flip_step:
             self.triggered = True
             self.flip_on = math.isnan(self.perching.outcome.first_contact_s)  # no flip once it has hit
-        if self.step_count % CONTROL_SUBSTEPS == 0 or (self.triggered and not self.control_switched):
+        if step % CONTROL_SUBSTEPS == 0 or (self.triggered and not self.control_switched):
             self.control_switched = self.triggered
             self.control()
-        data.ctrl[:] = self.motors.step(self.command, P.TIMESTEP_S)
-        mujoco.mj_step(self.model, data)
-        self.step_count = step = self.step_count + 1
-        t_s, z_m = float(data.time), float(data.qpos[2])
-        clearance = self.ceiling_m - z_m
-        if MIN_DEPTH_TRACKED_M < clearance < self.result.min_clearance_m:
-            self.result.min_clearance_m = clearance
+        self.ctrl[:] = self.motors.advance(self.command, TIMESTEP_S)
+        mj_step(self.model, data)
+        self.step_count = step = step + 1
+        t_s = data.time
+        clearance = self.ceiling_m - float(self.qpos[2])
+        result = self.result
+        if MIN_DEPTH_TRACKED_M < clearance < result.min_clearance_m:
+            result.min_clearance_m = clearance
         perching = self.perching
         if (data.ncon or perching.holding) and perching.update(t_s):
             self.flip_on = False  # the moment stops at the first contact
-            self.command = np.zeros(4)
+            self.command = NO_THRUST
         first = perching.outcome.first_contact_s
         self.ended = (first == first and t_s - first >= SETTLE_S  # first is NaN until a contact
                       or self.triggered and clearance > 3.0  # fell well clear of the ceiling
@@ -206,14 +217,14 @@ class Flight:
     def save(self) -> SavedState:
         """The state that stepping changes, for restore(); MuJoCo's own goes to ``saved_data``."""
         mujoco.mj_copyData(self.saved_data, self.model, self.data)
-        return SavedState(self.motors.thrust_n, self.command, self.step_count, self.control_switched, self.flip_on,
+        return SavedState(self.motors.thrusts, self.command, self.step_count, self.control_switched, self.flip_on,
                           self.triggered, self.flip_step, self.ended, self.result.min_clearance_m,
                           self.velocity_wanted, self.force_ff, self.perching.save())
 
     def restore(self, saved: SavedState) -> None:
         """Back to a saved state; what was recorded beyond it is forgotten."""
         mujoco.mj_copyData(self.data, self.model, self.saved_data)
-        self.motors.thrust_n, self.command = saved.thrust_n, saved.command
+        self.motors.thrusts, self.command = saved.thrust_n, saved.command
         self.step_count, self.control_switched = saved.step_count, saved.control_switched
         self.flip_on, self.triggered, self.flip_step = saved.flip_on, saved.triggered, saved.flip_step
         self.ended, self.result.min_clearance_m = saved.ended, saved.min_clearance_m
