@@ -155,7 +155,8 @@ class PassResult:
 def single_pass(prev: np.ndarray, curr: np.ndarray, dt_s: float, camera: Camera, samples: Samples, scheme: str,
                 intensity_scale: float, mask: np.ndarray | None = None, curr_gradients=None,
                 curr_values: np.ndarray | None = None, weights: np.ndarray | None = None,
-                shift_px: tuple[np.ndarray, np.ndarray] | None = None) -> PassResult:
+                shift_px: tuple[np.ndarray, np.ndarray] | None = None,
+                prev_values: np.ndarray | None = None) -> PassResult:
     """One least-squares pass over two frames (uint8 or float64) in frame units.
 
     intensity_scale: intensity [0-1] per frame unit (1/255 for frames that were uint8).
@@ -166,6 +167,8 @@ def single_pass(prev: np.ndarray, curr: np.ndarray, dt_s: float, camera: Camera,
     weights: optional per-sample factor w on a (the tilted plane, reference.imu).
     shift_px: optional per-sample image displacement (dx, dy) [px] over dt that is known
     and removed from dI before the solve, dI + Ex dx + Ey dy (de-rotation, reference.imu).
+    prev_values: prev at the samples, if already there (reference.refine warps only the
+    samples); prev itself may then be None, except for the centred scheme's gradients.
     """
     if scheme == "centered":  # Sobel is linear: the mean of two responses is the response to the sum, halved
         both = np.add(prev, curr, dtype=np.int16 if prev.dtype == curr.dtype == np.uint8 else np.float64)
@@ -175,7 +178,7 @@ def single_pass(prev: np.ndarray, curr: np.ndarray, dt_s: float, camera: Camera,
         gx, gy = curr_gradients if curr_gradients is not None else sobel(curr, samples)
         gradient_scale = intensity_scale
     target = samples.at(curr) if curr_values is None else curr_values
-    d_intensity = np.subtract(target, samples.at(prev), dtype=np.float64)
+    d_intensity = np.subtract(target, samples.at(prev) if prev_values is None else prev_values, dtype=np.float64)
     if shift_px is not None:  # Ex dx in frame units: gx is 8 Ex in gradient units
         d_intensity += (gx * shift_px[0] + gy * shift_px[1]) * (SOBEL_NORMALISATION * gradient_scale / intensity_scale)
     if weights is not None:

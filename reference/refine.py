@@ -49,6 +49,7 @@ invalid.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -56,7 +57,7 @@ import numpy as np
 
 from reference import direct
 from reference.camera import Camera
-from reference.sampling import PointSamples
+from reference.sampling import AxisSamples, PointSamples
 
 SCALE_LIMITS = (0.25, 4.0)
 """Frame-to-frame scale outside which a pair is declared invalid: beyond it the depth
@@ -203,6 +204,17 @@ def bspline_axis(coord: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
     return bspline_taps(lower, size), weights
 
 
+def bspline_axes(row_coord: np.ndarray, height: int, col_coord: np.ndarray, width: int):
+    """:func:`bspline_axis` for the rows and the columns: ((row taps, row weights), (column
+    taps, column weights)).  A square frame's two axes are worked as one array (the same
+    elementwise arithmetic): 45 µs where two calls took 90 µs at 160 px."""
+    if height != width:
+        return bspline_axis(row_coord, height), bspline_axis(col_coord, width)
+    taps, weights = bspline_axis(np.concatenate((row_coord, col_coord)), height)
+    n = row_coord.size
+    return (taps[:, :n], weights[:, :n]), (taps[:, n:], weights[:, n:])
+
+
 def source_coordinates(motion: ScaleShift, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
     """Where each output column and row reads ``prev``: (x - shift)/scale [index units]."""
     src_col = (camera.pixel_x(np.arange(camera.width)) - motion.shift_x_px) / motion.scale + 0.5 * (camera.width - 1)
@@ -219,14 +231,24 @@ def warp(frame: np.ndarray, motion: ScaleShift, camera: Camera, rows=slice(None)
     :func:`inside_range`.  The motion is separable, so the kernel runs as two 1-D passes.
     """
     src_row, src_col = source_coordinates(motion, camera)
-    col_taps, col_weights = bspline_axis(np.atleast_1d(src_col[cols]), camera.width)
-    row_taps, row_weights = bspline_axis(np.atleast_1d(src_row[rows]), camera.height)
+    row_axis, col_axis = bspline_axes(np.atleast_1d(src_row[rows]), camera.height,
+                                      np.atleast_1d(src_col[cols]), camera.width)
+    return weigh_taps(frame, row_axis, col_axis), inside_range(src_row, camera.height), \
+        inside_range(src_col, camera.width)
+
+
+def weigh_taps(frame: np.ndarray, row_axis, col_axis) -> np.ndarray:
+    """The separable kernel's two 1-D passes over ``frame``, with (taps, weights) per axis
+    from :func:`bspline_axis`: the warped values, float64 (output rows, output columns)."""
+    (row_taps, row_weights), (col_taps, col_weights) = row_axis, col_axis
     # Gather the six taps at once and weigh them with einsum, rows first (whole rows
-    # gather contiguously): several times faster here than six gathers and sums.
+    # gather contiguously): several times faster here than six gathers and sums.  The
+    # columns are gathered as whole rows of the first pass transposed and made
+    # contiguous: 55 µs at 160 px where gathering its columns took 95 µs.
     along_y = np.einsum("kmc,km->mc", frame[row_taps], row_weights)
-    warped = np.einsum("mkn,kn->mn", along_y[:, col_taps], col_weights)
+    warped = np.einsum("knm,kn->mn", np.ascontiguousarray(along_y.T)[col_taps], col_weights)
     warped /= WEIGHT_SUM * WEIGHT_SUM
-    return warped, inside_range(src_row, camera.height), inside_range(src_col, camera.width)
+    return warped
 
 
 IDENTITY = ScaleShift(1.0, 0.0, 0.0)
@@ -247,7 +269,19 @@ def smooth_at(frame: np.ndarray, samples: "direct.Samples", camera: Camera) -> n
     """``frame`` through the B-spline kernel at whole-pixel positions, at the sampled
     centres: [1 26 66 26 1]/120 on each axis, float64 in frame units.  Computed as the
     warp by the identity, so that two equal frames give a residual of exactly zero."""
-    return warp_at(frame, IDENTITY, camera, samples)
+    if isinstance(samples, PointSamples):
+        return warp_at(frame, IDENTITY, camera, samples)
+    return weigh_taps(frame, *identity_taps(camera, samples.rows, samples.cols))
+
+
+@functools.lru_cache(maxsize=16)  # pure memo: every pair of frames smooths with the same taps (0.1 ms each)
+def identity_taps(camera: Camera, rows: AxisSamples, cols: AxisSamples):
+    """The identity warp's (taps, weights) per axis at a grid's samples (as :func:`warp`), read-only."""
+    src_row, src_col = source_coordinates(IDENTITY, camera)
+    axes = bspline_axes(src_row[rows.shifted(0)], camera.height, src_col[cols.shifted(0)], camera.width)
+    for array in (a for axis in axes for a in axis):
+        array.flags.writeable = False
+    return axes
 
 
 def counted(motion: ScaleShift, samples: "direct.Samples", camera: Camera) -> np.ndarray:
@@ -261,12 +295,13 @@ def counted(motion: ScaleShift, samples: "direct.Samples", camera: Camera) -> np
 
 
 def warped_prev(prev: np.ndarray, motion: ScaleShift, camera: Camera, samples: direct.Samples, centered: bool):
-    """prev warped by ``motion`` where the scheme reads it, and the samples that count."""
+    """prev warped by ``motion`` where the scheme reads it: (the whole warped frame, or
+    None where the scheme reads only the samples; its values at the samples; the samples
+    that count)."""
     if centered:  # its gradients need the warped frame around every sample
         warped = warp(prev, motion, camera)[0]
-    else:  # only the values at the samples: place them where single_pass reads them
-        warped = samples.place(warp_at(prev, motion, camera, samples), prev.shape)
-    return warped, counted(motion, samples, camera)
+        return warped, samples.at(warped), counted(motion, samples, camera)
+    return None, warp_at(prev, motion, camera, samples), counted(motion, samples, camera)
 
 
 def refined_pass(prev: np.ndarray, curr: np.ndarray, dt_s: float, camera: Camera, samples: direct.Samples,
@@ -287,9 +322,10 @@ def refined_pass(prev: np.ndarray, curr: np.ndarray, dt_s: float, camera: Camera
     curr_smooth = smooth_at(curr, samples, camera)
     done = 0
     while done < passes and motion.plausible():
-        warped, mask = warped_prev(prev, motion, camera, samples, scheme == "centered")
+        warped, warped_values, mask = warped_prev(prev, motion, camera, samples, scheme == "centered")
         result = direct.single_pass(warped, curr, dt_s, camera, samples, scheme, intensity_scale, mask=mask,
-                                    curr_gradients=curr_gradients, curr_values=curr_smooth)
+                                    curr_gradients=curr_gradients, curr_values=curr_smooth,
+                                    prev_values=warped_values)
         done += 1
         if not result.valid:
             return result, done
