@@ -63,25 +63,29 @@ def test_learn_and_evaluate_on_a_dask_local_cluster_equal_the_local_pool(tmp_pat
     assert_same_runs(tmp_path, local_results)
 
 
-def blas_threads() -> list[int]:
-    import threadpoolctl
-
-    return [pool["num_threads"] for pool in threadpoolctl.threadpool_info() if pool["user_api"] == "blas"]
-
-
 def test_workers_of_a_running_scheduler_get_one_blas_thread_and_equal_results(tmp_path, local_results):
     """As ``dask worker`` on another machine would start: no BLAS setting of ours, until the plugin."""
     bare = {name: "" for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "MUJOCO_GL")}
     cluster_options = {"n_workers": 2, "threads_per_worker": 1, "processes": True, "dashboard_address": None}
+
+    def loaded_blas_threads() -> list[int]:
+        # Nested, so pickled by value: the worker imports none of tauhil to run it.  It loads
+        # SciPy's OpenBLAS, as a rollout's dependency could: NumPy's was loaded when the
+        # worker started, before the cluster's environment reached it.
+        import scipy.linalg  # noqa: F401
+        import threadpoolctl
+
+        return [pool["num_threads"] for pool in threadpoolctl.threadpool_info() if pool["user_api"] == "blas"]
+
     with dask.config.set({"distributed.nanny.pre-spawn-environ": {}}), \
             LocalCluster(**cluster_options, env=bare) as cluster, Client(cluster) as observer:
-        before = observer.run(blas_threads)
+        before = observer.run(loaded_blas_threads)
         if (os.cpu_count() or 1) > 1:  # a bare worker's OpenBLAS takes every core
             assert all(max(threads) > 1 for threads in before.values()), before
         address = cluster.scheduler_address.removeprefix("tcp://")
         learned = learn.run(LEARN, out=tmp_path / "learn", executor=f"dask://{address}")
         evaluated = evaluate.run(POLICY, flights=4, seed=100, out=tmp_path / "evaluate", executor=f"dask://{address}")
-        after = observer.run(blas_threads)
+        after = observer.run(loaded_blas_threads)
         assert all(threads and set(threads) == {1} for threads in after.values()), (before, after)
         assert set(observer.run(lambda: os.environ["MUJOCO_GL"]).values()) <= {"egl", "osmesa"}
     assert learned == local_results["learned"] and evaluated == local_results["evaluated"]
