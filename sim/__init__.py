@@ -7,8 +7,9 @@ whose failure sim.camera then explains with the packages to install.
 
 It also asks llvmpipe to rasterise in the rendering thread (``LP_NUM_THREADS=0``),
 unless the environment says otherwise: a 160 x 160 frame is too small to share out, and
-handing its tiles to rasteriser threads cost more than it saved (1.36 ms a render
-against 2.10 ms with two threads on a 2-core machine, the same pixels), while those
+handing its tiles to rasteriser threads cost more than it saved (a render took 1.59 ms
+against 2.00 ms with two threads, medians of three runs in turn on a 2-core machine, with
+the same pixels), while those
 threads would also compete with the flight, the device and the other workers for the
 cores.
 """
