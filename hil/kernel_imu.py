@@ -42,6 +42,11 @@ the single pass with dI = smoothed curr - warped prev (Q8), and the update, the 
 rule and θ at t_ref are float32, as reference.imu has them.  The centred scheme warps
 the whole frame and takes its gradients from the warped frame rounded to grey levels,
 plus curr.
+
+The module is over 300 lines because it is the specification of firmware/core/imu.c,
+imu_rows.c and imu_estimate.c, operation for operation (their float32 products
+included: fma_f32, rotate_f32), and tests/test_firmware_kernel.py holds the C to it bit
+for bit.
 """
 
 from __future__ import annotations

@@ -45,6 +45,10 @@ A sample counts in a refinement pass when its -1, 0, +1 neighbours along both ax
 that its smoothed ``curr`` is whole): all six of the kernel's taps are then inside the
 frame.  Frames under 7 px on a side have no such samples, and refinement calls them
 invalid.
+
+The module is over 300 lines because the quintic kernel (weights, taps), the separable
+warp built on it and the pass loop are one piece: the device's fixed-point warp
+(hil.kernel_warp) and reference.imu's homography warp are checked against this kernel.
 """
 
 from __future__ import annotations
