@@ -9,9 +9,8 @@ It also asks llvmpipe to rasterise in the rendering thread (``LP_NUM_THREADS=0``
 unless the environment says otherwise: a 160 x 160 frame is too small to share out, and
 handing its tiles to rasteriser threads cost more than it saved (a render took 1.59 ms
 against 2.00 ms with two threads, medians of three runs in turn on a 2-core machine, with
-the same pixels), while those
-threads would also compete with the flight, the device and the other workers for the
-cores.
+the same pixels), while those threads would also compete with the flight, the device
+and the other workers for the cores.
 """
 
 import ctypes.util
