@@ -104,7 +104,7 @@ def render_rates(n: int = 200) -> dict:
     with CameraModel(model) as camera, ThreadPoolExecutor(1) as thread:
         def beside():
             drawn = thread.submit(rng.standard_normal, dtype=np.float32, out=noise)
-            camera.renderer.update_scene(data, camera="up")
+            camera.renderer.update_scene(data, camera="up", scene_option=camera.option)
             np.copyto(camera.levels, camera.render_grey())
             drawn.result()
             camera.levels += noise * np.float32(0.005 * 255.0)

@@ -28,10 +28,19 @@ import numpy as np
 from reference import Camera
 from reference.scene import (CURRENT_SENSOR_MODEL, FULL_SCALE_LEVELS, Truth, check_sensor_model, noise_v1, noise_v2,
                              rpy_from_matrix)
+from sim.model import CEILING_GROUP
 
 CAMERA_NAME = "up"
 MJ_TO_OURS = np.diag([1.0, -1.0, -1.0])  # camera axes: ours = MuJoCo's with y and z negated
 SENSOR_MODEL = CURRENT_SENSOR_MODEL  # reference.scene's sensor-model version that frames use unless told otherwise
+
+
+def ceiling_only() -> mujoco.MjvOption:
+    """The onboard camera's visual options: the ceiling's geom group alone (sim.model.CEILING_GROUP)."""
+    option = mujoco.MjvOption()
+    option.geomgroup[:] = 0
+    option.geomgroup[CEILING_GROUP] = 1
+    return option
 
 
 def camera_truth(model: mujoco.MjModel, data: mujoco.MjData, ceiling_m: float) -> Truth:
@@ -113,6 +122,7 @@ class CameraModel:
         if camera.width != camera.height:
             raise ValueError("MuJoCo renders square pixels of one field of view: use a square camera")
         self.model, self.camera = model, camera
+        self.option = ceiling_only()
         self.ahead: NoiseAhead | None = None
         self.reset(noise_sigma, rng, sensor_model)
         shape = (camera.height, camera.width)
@@ -147,7 +157,7 @@ class CameraModel:
 
     def ideal(self, data: mujoco.MjData) -> np.ndarray:
         """The rendered grey image, (height, width) uint8, before the sensor model."""
-        self.renderer.update_scene(data, camera=CAMERA_NAME)
+        self.renderer.update_scene(data, camera=CAMERA_NAME, scene_option=self.option)
         return self.render_grey().copy()
 
     def frame(self, data: mujoco.MjData, gain_rows: np.ndarray | None = None, sensor=None) -> np.ndarray:
@@ -155,7 +165,7 @@ class CameraModel:
         flicker, sim.sensor), add noise, clip and quantise to uint8.  ``sensor``
         (sim.sensor.Sensor) adds its shot noise; without it, or without either, this is
         sensor model 2 (or 1) as it always was."""
-        self.renderer.update_scene(data, camera=CAMERA_NAME)
+        self.renderer.update_scene(data, camera=CAMERA_NAME, scene_option=self.option)
         if self.sensor_model == 1:
             return noise_v1(self.render_grey() / 255.0, self.noise_sigma, self.rng)
         np.copyto(self.levels, self.render_grey())
@@ -171,7 +181,7 @@ class CameraModel:
 
     def render_levels(self, data: mujoco.MjData) -> np.ndarray:
         """The rendered grey image as float32 levels (0-255), a new array: a sub-frame."""
-        self.renderer.update_scene(data, camera=CAMERA_NAME)
+        self.renderer.update_scene(data, camera=CAMERA_NAME, scene_option=self.option)
         return self.render_grey().astype(np.float32)
 
     @contextmanager

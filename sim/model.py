@@ -31,6 +31,11 @@ CHASE_CAMERA = "chase"
 CHASE_DISTANCE_M = 0.6  # the Crazyflie (9 cm across its rotors) spans about a fifth of the chase view
 CHASE_ELEVATION_DEG = 20.0  # looking up at the vehicle, so the ceiling comes into view as it nears
 CHASE_FOVY_DEG = 50.0
+CEILING_GROUP = 2
+"""The ceiling's geom group: the only geoms the onboard camera renders (sim.camera).  The
+vehicle lies behind the camera's image plane, so leaving its geoms out changes no pixel
+(tests/test_sim_camera.py), and a render costs about half as much (bench/sim.py).  The
+chase view (studies.video) shows every group MuJoCo shows by default, this one too."""
 
 
 @dataclass(frozen=True)
@@ -204,7 +209,8 @@ def mjcf(pattern: CeilingPattern, ceiling_m: float, fovy_deg: float, gear: str =
     <geom solref="{P.CONTACT_SOLREF}" solimp="{P.CONTACT_SOLIMP}" condim="3" friction="1 0.005 0.0001"/>
   </default>
   <worldbody>
-    <geom name="ceiling" type="plane" size="6 6 1" pos="0 0 {ceiling_m}" quat="0 1 0 0" material="ceiling"/>
+    <geom name="ceiling" type="plane" size="6 6 1" pos="0 0 {ceiling_m}" quat="0 1 0 0" material="ceiling"
+          group="{CEILING_GROUP}"/>
     <body name="cf" pos="0 0 0.3">
       <freejoint name="cf"/>
       <inertial pos="{vec(centre)}" mass="{mass:.9g}" diaginertia="{vec(inertia)}"/>

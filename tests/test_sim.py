@@ -101,6 +101,32 @@ def test_mujoco_frames_agree_with_the_analytic_scene():
     assert np.max(np.abs(from_mujoco.theta - from_analytic.theta)) <= RENDER_THETA_REL_TOL * scale
 
 
+@pytest.mark.parametrize("gear", ["compliant", "rigid"])
+def test_the_onboard_camera_sees_no_part_of_the_vehicle(gear):
+    # sim.camera renders the ceiling's geom group alone: at tilted poses near and far from
+    # the ceiling, with the legs bent to their stops, every geom gives the same pixels
+    model = build(gear=gear)
+    data = mujoco.MjData(model)
+    everything = mujoco.MjvOption()
+    everything.geomgroup[:] = 1
+    hinges = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
+    rng = np.random.default_rng(7)
+    with CameraModel(model, noise_sigma=0.0) as camera:
+        for depth_m in (0.02, 0.1, 0.5, 1.5):
+            axis = rng.normal(size=3)
+            half_turn_rad = 0.5 * rng.uniform(0.0, 0.6)
+            data.qpos[:3] = (0.1, -0.05, P.CEILING_HEIGHT_M - depth_m - P.CAMERA_Z_M)
+            data.qpos[3:7] = (math.cos(half_turn_rad), *(math.sin(half_turn_rad) * axis / np.linalg.norm(axis)))
+            for j in hinges:
+                data.qpos[model.jnt_qposadr[j]] = model.jnt_range[j][int(rng.integers(2))]
+            mujoco.mj_forward(model, data)
+            onboard = camera.ideal(data)
+            camera.renderer.update_scene(data, camera="up", scene_option=everything)
+            assert np.array_equal(camera.render_grey(), onboard)
+            assert onboard.std() > 1.0  # the ceiling's pattern is in view
+    assert (gear == "compliant") == bool(hinges)
+
+
 def test_camera_truth_matches_the_pose():
     model = build()
     data = mujoco.MjData(model)
