@@ -17,8 +17,9 @@ Figures, each the median of ``--repeats`` runs:
   tauhil fly        the command's wall time in its own process (--quiet, the default flight:
                     the target; and with blur and rolling shutter off),
                     and where it goes: interpreter start-up, imports, the flight, the
-                    matplotlib import, the plot, the rest of the run, and the process's
-                    exit after the command returns (tauhil.cli.finish, as the console
+                    wait for tau.png's process (studies.fly_plot: it imports matplotlib
+                    beside the flight and draws during the perch), the rest of the run,
+                    and the process's exit after the command returns (tauhil.cli.finish, as the console
                     command ends: without the interpreter's teardown)
   video             what tauhil fly --video adds: writing the default flight's video from
                     its run folder (chase renders, overlay, H.264), per flight and per frame
@@ -155,21 +156,17 @@ import json, sys, time
 started = time.time()
 import tauhil.cli as cli
 import studies.fly as fly
+import studies.fly_plot as fly_plot
 imported = time.time()
 figures = {}
-plot_tau = fly.plot_tau
+finish = fly_plot.PlotProcess.finish
 
-def timed_plot(*args, **kwargs):
+def timed_finish(*args, **kwargs):
     start = time.perf_counter()
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot
-    figures["matplotlib_import_s"] = time.perf_counter() - start
-    start = time.perf_counter()
-    plot_tau(*args, **kwargs)
-    figures["plot_s"] = time.perf_counter() - start
+    finish(*args, **kwargs)
+    figures["plot_wait_s"] = time.perf_counter() - start
 
-fly.plot_tau = timed_plot
+fly_plot.PlotProcess.finish = timed_finish
 code = cli.main(["fly", "--quiet", "--out", sys.argv[1], *sys.argv[2:]])
 with open(sys.argv[1] + "/summary.json") as handle:
     figures["flight_s"] = json.load(handle)["run"]["wall_time_s"]
@@ -190,10 +187,9 @@ def fly_command(*extra: str) -> dict:
     main_s = f["returned"] - f["imported"]
     return {"wall": ended - launched, "interpreter start-up": f["started"] - launched,
             "imports (tauhil.cli, studies.fly)": f["imported"] - f["started"],
-            "flight (model, renderer, emulator, frames)": f["flight_s"],
-            "matplotlib import left (the rest ran beside the flight)": f["matplotlib_import_s"],
-            "plot (tau.png)": f["plot_s"],
-            "rest of the run (outputs, emulator stop)": main_s - f["flight_s"] - f["matplotlib_import_s"] - f["plot_s"],
+            "flight (model, renderer, emulator, frames, perch)": f["flight_s"],
+            "tau.png: waiting for its process after the flight": f["plot_wait_s"],
+            "rest of the run (outputs, emulator stop)": main_s - f["flight_s"] - f["plot_wait_s"],
             "exit after the command returns": ended - f["returned"]}
 
 

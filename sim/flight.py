@@ -173,7 +173,8 @@ def fly(config: FlightConfig, tau_source: TauSource = truth_tau,
         on_frame: Callable[[FrameRecord], None] | None = None,
         should_stop: Callable[[], bool] | None = None, view: bool = False, render: bool = True,
         on_ready: Callable[[], None] | None = None, cache=None,
-        on_sample: Callable[[float, tuple], None] | None = None) -> FlightResult:
+        on_sample: Callable[[float, tuple], None] | None = None,
+        on_frames_end: Callable[[], None] | None = None) -> FlightResult:
     """Fly once; ``on_frame`` sees every frame as it is taken; ``view`` opens MuJoCo's
     passive viewer (it needs a display) and shows each frame's state.  With
     ``render=False`` no image is made (tau_source gets None): for a ground-truth trigger.
@@ -182,7 +183,9 @@ def fly(config: FlightConfig, tau_source: TauSource = truth_tau,
     sim.cache.SceneCache to take the model and renderer from.  ``on_sample(t_s, pose)`` sees
     the vehicle's time [s] and pose (x, y, z [m], qw, qx, qy, qz) once per frame period
     through the whole flight: at each frame's capture, before ``tau_source`` is asked, and
-    after the last frame (the flip and the perch) every ``steps_per_frame`` steps."""
+    after the last frame (the flip and the perch) every ``steps_per_frame`` steps.
+    ``on_frames_end()`` is called once the frames end (the trigger, contact or a stop),
+    before the flip and the perch are simulated."""
     scene = cache.scene(config.pattern, config.ceiling_m, config.camera, config.physics.gear) \
         if cache is not None else None
     flight = Flight(config, scene.fresh_model() if scene is not None else None)
@@ -204,6 +207,8 @@ def fly(config: FlightConfig, tau_source: TauSource = truth_tau,
                 stopped = not flight.decided
                 break
             flight.advance_to(flight.clock.assembly_step(loop.k))
+        if on_frames_end is not None:
+            on_frames_end()
         sampled = loop.last_capture_step  # later captures are sampled
         while flight.decided and not stopped and not flight.ended:
             if on_sample is not None:

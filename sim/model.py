@@ -69,7 +69,9 @@ class CeilingPattern:
 
 
 def png_grey(image: np.ndarray) -> bytes:
-    """A minimal 8-bit greyscale PNG (one IDAT, no filtering)."""
+    """A minimal 8-bit greyscale PNG (one IDAT, no filtering, stored without compression:
+    it goes straight to MuJoCo in memory, and deflating a 1024² tile took 17 ms of a 28 ms
+    build)."""
     height, width = image.shape
 
     def chunk(kind: bytes, data: bytes) -> bytes:
@@ -77,7 +79,7 @@ def png_grey(image: np.ndarray) -> bytes:
 
     raw = b"".join(b"\x00" + image[r].tobytes() for r in range(height))
     header = struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)
-    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b"")
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(raw, 0)) + chunk(b"IEND", b"")
 
 
 def vec(values) -> str:

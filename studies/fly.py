@@ -40,10 +40,10 @@ from sim.sensor import Sensor
 from sim.trigger import FLIP_TIMINGS
 from studies.device import IMU_CORRECTIONS
 from studies.device_loop import DeviceInTheLoop
-from studies.fly_plot import plot_tau
+from studies.fly_plot import PlotProcess
 from studies.fly_summary import build_summary
 from studies.interrupt import Interrupted, StopRequest, stop_on_signals
-from studies.output import preload_pyplot, write_csv
+from studies.output import write_csv
 from studies.track import TRACK_COLUMNS
 
 TRIGGERS = ("device", "reference", "truth")
@@ -188,7 +188,7 @@ def run(options: FlyOptions | None = None, progress=None, **overrides) -> dict:
     out = Path(options.out)
     out.mkdir(parents=True, exist_ok=True)
     emulator = EmulatorProcess(builtin_device_command()) if options.device is None else None
-    preload_pyplot()  # beside the flight, not after it
+    plotter = PlotProcess()  # tau.png is drawn there, beside the flight's end (studies.fly_plot)
     finished = False
     try:
         # A device on the host (the built-in one, or any tauhil emulate) reports its host's compute
@@ -197,17 +197,19 @@ def run(options: FlyOptions | None = None, progress=None, **overrides) -> dict:
         loop = DeviceInTheLoop(options.estimator, options.fps, options.trigger, out,
                                emulator.url if emulator else (lambda: options.device), keep_frames, progress,
                                lockstep=config.latency.mode == "measured", imu=options.imu)
-        summary = fly_logged(options, config, loop)
+        summary = fly_logged(options, config, loop, plotter)
         finished = True
         return summary
     finally:
+        plotter.close()
         if emulator is not None:
             emulator.release() if finished else emulator.stop()
 
 
-def fly_logged(options: FlyOptions, config: FlightConfig, loop: DeviceInTheLoop) -> dict:
+def fly_logged(options: FlyOptions, config: FlightConfig, loop: DeviceInTheLoop, plotter: PlotProcess) -> dict:
     """The flight with the device in the loop, whatever drives the trigger, so that every
-    run compares it with the reference; then the outputs."""
+    run compares it with the reference; then the outputs.  Once the frames end, their rows
+    go to ``plotter``, which draws tau.png while the flip and the perch are simulated."""
     started = time.perf_counter()
     stop, flying = StopRequest(), threading.Event()
     result = None
@@ -218,8 +220,12 @@ def fly_logged(options: FlyOptions, config: FlightConfig, loop: DeviceInTheLoop)
             if options.device is not None:  # a given device: a bad URL or an unreachable device fails first
                 loop.connect()
                 on_ready = None
+            def frames_end() -> None:
+                loop.complete_pending()
+                plotter.send(loop.log.rows, Path(options.out) / "tau.png", options)
+
             result = fly(config, loop.tau_source, view=options.view, on_ready=on_ready, should_stop=stop.is_set,
-                         on_sample=loop.track.on_sample)
+                         on_sample=loop.track.on_sample, on_frames_end=frames_end)
         except Interrupted as interrupted:
             stop.set(interrupted.signum)
         finally:
@@ -228,24 +234,25 @@ def fly_logged(options: FlyOptions, config: FlightConfig, loop: DeviceInTheLoop)
             summary = None
             if loop.log is not None:  # None: the device never answered, so nothing was flown
                 summary = write_outputs(options, config, loop, None if stop.is_set() else result,
-                                        time.perf_counter() - started, stop.is_set())
+                                        time.perf_counter() - started, stop.is_set(), plotter)
     if stop.is_set():
         raise Interrupted(stop.signum)
     return summary
 
 
-def write_outputs(options, config, loop: DeviceInTheLoop, result, wall_s: float, interrupted: bool) -> dict:
-    """summary.json, frames.npy (with save_frames), tau.png, and the video and the MCAP log
-    when asked for; returns the summary."""
+def write_outputs(options, config, loop: DeviceInTheLoop, result, wall_s: float, interrupted: bool,
+                  plotter: PlotProcess) -> dict:
+    """summary.json, frames.npy (with save_frames), track.csv, tau.png (from ``plotter``),
+    and the video and the MCAP log when asked for; returns the summary."""
     out = Path(options.out)
     summary = build_summary(options, config, loop, result, wall_s, interrupted)
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
     if options.save_frames and loop.frames:
         np.save(out / "frames.npy", np.stack(loop.frames), allow_pickle=False)
-    if loop.log.rows:
-        plot_tau(loop.log.rows, out / "tau.png", options)
     write_csv(out / "track.csv", TRACK_COLUMNS, [dict(zip(TRACK_COLUMNS, (t, *map(float, pose))))
                                                  for t, pose in zip(loop.track.times_s, loop.track.poses)])
+    if loop.log.rows:
+        plotter.finish(loop.log.rows, out / "tau.png", options)
     if loop.log.rows and (options.video is not None or options.mcap is not None):
         from studies import export  # the run folder read back: a later export gives the same files
 

@@ -51,7 +51,7 @@ def pyplot():
 
 def preload_pyplot() -> None:
     """Import matplotlib.pyplot in a thread of its own, while a run's work goes on (0.4-0.5 s
-    of CPU that a flight or a learning run's waiting main thread has to spare), so that
+    of CPU that a learning run's or an evaluation's waiting main thread has to spare), so that
     its figures are drawn at once when it ends."""
     threading.Thread(target=pyplot, daemon=True, name="tauhil-pyplot").start()
 

@@ -142,7 +142,8 @@ def test_a_second_ctrl_c_stops_at_once_and_still_keeps_the_outputs(tmp_path):
 def test_a_device_lost_mid_flight_ends_the_run_with_the_frame_logged_as_lost(tmp_path):
     proc = long_flight(tmp_path, 10)
     csv_path = tmp_path / "frames.csv"
-    emulator = int(open(f"/proc/{proc.pid}/task/{proc.pid}/children").read().split()[0])  # the built-in one
+    children = open(f"/proc/{proc.pid}/task/{proc.pid}/children").read().split()
+    emulator = next(int(c) for c in children if b"studies.fly_plot" not in open(f"/proc/{c}/cmdline", "rb").read())
     os.kill(emulator, signal.SIGKILL)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 2 and "link lost" in err and len(err.strip().splitlines()) == 1
@@ -152,6 +153,52 @@ def test_a_device_lost_mid_flight_ends_the_run_with_the_frame_logged_as_lost(tmp
     assert len(rows) == summary["run"]["frames"] >= 10 and summary["run"]["frames_lost"] == 1
     assert rows[-1]["loss"].startswith("link lost") and all(r["loss"] == "" for r in rows[:-1])
     assert [e["kind"] for e in summary["run"]["link_events"]][-1] == "gave up"
+
+
+def plot_rows() -> list[dict]:
+    """A flight's rows as tau.png reads them: tau falling at 3 m/s, a device answer lost."""
+    from studies.fly_plot import COLUMNS
+
+    rows = []
+    for k in range(30):
+        t_s = 0.01 * k
+        rows.append({key: 0.1 * math.sin(k + i) for i, key in enumerate(COLUMNS)})
+        rows[-1].update(t_ref_s=t_s, tau_true_at_ref_s=0.6 - t_s, ref_tau_s=0.58 - t_s, dev_tau_s=0.58 - t_s)
+    rows[7]["dev_tau_s"] = rows[7]["dev_of_x_per_s"] = None  # lost: NaN in the plot's job, a gap in the plot
+    return rows
+
+
+def test_the_plot_process_draws_the_tau_png_the_flight_would_draw(tmp_path):
+    from studies.fly_plot import PlotProcess, plot_tau
+
+    options, rows = fly.FlyOptions(), plot_rows()
+    plotter = PlotProcess()
+    plotter.send(rows, tmp_path / "child.png", options)
+    assert plotter.wait()  # the child said it drew it
+    plot_tau(rows, tmp_path / "here.png", options)
+    assert (tmp_path / "child.png").read_bytes() == (tmp_path / "here.png").read_bytes()
+    assert plotter.child.returncode == 0
+
+
+def test_a_plot_process_that_died_leaves_tau_png_to_the_flight(tmp_path):
+    from studies.fly_plot import PlotProcess, plot_tau
+
+    options, rows = fly.FlyOptions(), plot_rows()
+    plotter = PlotProcess()
+    plotter.child.kill()
+    plotter.child.wait()
+    plotter.finish(rows, tmp_path / "tau.png", options)
+    plot_tau(rows, tmp_path / "here.png", options)
+    assert (tmp_path / "tau.png").read_bytes() == (tmp_path / "here.png").read_bytes()
+
+
+def test_a_plot_process_without_a_job_is_stopped_at_once():
+    from studies.fly_plot import PlotProcess
+
+    plotter = PlotProcess()
+    start = time.perf_counter()
+    plotter.close()
+    assert plotter.child.returncode is not None and time.perf_counter() - start < 0.5
 
 
 @pytest.mark.skipif(not __import__("shutil").which("Xvfb") and not os.environ.get("CI"),
