@@ -185,13 +185,25 @@ def dask_executor(spec: ExecutorSpec):
             cluster.close()
 
 
+def import_rollouts() -> None:
+    """A worker's start-up task: import what a rollout runs (MuJoCo, the simulation, the
+    reference: about 0.5 s of CPU)."""
+    import studies.rollout  # noqa: F401
+
+
 @contextmanager
 def local_executor(workers: int):
-    """A pool of ``workers`` spawned processes, or None (this process) for one worker."""
+    """A pool of ``workers`` spawned processes, or None (this process) for one worker.
+
+    The workers start at once, each importing what a rollout needs, instead of at the
+    first submit: meanwhile the caller readies its first tasks (learn's first sample
+    imports scipy.stats, about 0.6 s)."""
     if workers <= 1:
         yield None
         return
     with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        for _ in range(workers):  # a spawning pool starts all its workers at its first submit
+            pool.submit(import_rollouts)
         yield pool
 
 
