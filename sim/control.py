@@ -55,13 +55,26 @@ MAX_THRUST_N = P.MAX_THRUST_N
 def velocity_control(rotation: np.ndarray, velocity: np.ndarray, body_rates: np.ndarray,
                      velocity_wanted: np.ndarray, force_ff=(0.0, 0.0, 0.0)) -> tuple[float, np.ndarray]:
     """(collective thrust [N], body moment [N m]) that track ``velocity_wanted`` [m/s], with
-    ``force_ff`` [N, world] fed forward (the launch's m a, less the rotor drag).
+    ``force_ff`` [N, world] fed forward (the launch's m a, less the rotor drag).  Yaw is
+    held at 0 (b1 in the x-z plane).  :func:`velocity_control_floats` computes it."""
+    r = rotation.tolist()
+    thrust, moment = velocity_control_floats(r[0] + r[1] + r[2], velocity.tolist(), body_rates.tolist(),
+                                             np.asarray(velocity_wanted, dtype=float).tolist(), force_ff)
+    return thrust, np.array(moment)
+
+
+R_KP, R_KD = P.R_KP, P.R_KD
+
+
+def velocity_control_floats(r: list[float], velocity, rates, velocity_wanted,
+                            force_ff=(0.0, 0.0, 0.0)) -> tuple[float, tuple[float, float, float]]:
+    """:func:`velocity_control` on floats: ``r`` the rotation's nine entries row by row,
+    the vectors as three floats each; the moment comes back as three floats.
 
     Written out in floats: at 500 Hz this runs 5 times a frame, and NumPy's per-call
-    overhead on 3-vectors was most of its cost.  Yaw is held at 0 (b1 in the x-z plane).
-    """
-    r, (vx, vy, vz), rates, (wx, wy, wz) = rotation.tolist(), velocity.tolist(), body_rates.tolist(), \
-        velocity_wanted.tolist()
+    overhead on 3-vectors was most of its cost."""
+    vx, vy, vz = velocity
+    wx, wy, wz = velocity_wanted
     fx = GAIN_XY * (wx - vx) + force_ff[0]
     fy = GAIN_XY * (wy - vy) + force_ff[1]
     fz = WEIGHT_N + GAIN_Z * (wz - vz) + force_ff[2]
@@ -71,19 +84,14 @@ def velocity_control(rotation: np.ndarray, velocity: np.ndarray, body_rates: np.
     norm = math.sqrt(b2[1] * b2[1] + b2[2] * b2[2])
     b2 = (0.0, b2[1] / norm, b2[2] / norm)
     b1 = (b2[1] * b3[2] - b2[2] * b3[1], b2[2] * b3[0], -b2[1] * b3[0])  # b2 × b3
-    wanted = (b1, b2, b3)  # columns of R_d
-
-    def dt_r(i, j):  # (R_dᵀ R)_ij
-        c = wanted[i]
-        return c[0] * r[0][j] + c[1] * r[1][j] + c[2] * r[2][j]
-
-    def rt_d(i, j):  # (Rᵀ R_d)_ij
-        c = wanted[j]
-        return r[0][i] * c[0] + r[1][i] * c[1] + r[2][i] * c[2]
-
-    e_r = (0.5 * (dt_r(2, 1) - rt_d(2, 1)), 0.5 * (dt_r(0, 2) - rt_d(0, 2)), 0.5 * (dt_r(1, 0) - rt_d(1, 0)))
-    moment = np.array([-P.R_KP * e_r[i] - P.R_KD * rates[i] for i in range(3)])
-    return fx * r[0][2] + fy * r[1][2] + fz * r[2][2], moment
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
+    # e_R = ½ vee(R_dᵀ R − Rᵀ R_d), R_d's columns b1, b2, b3: (R_dᵀ R)_ij = b_i · R[:, j]
+    # and (Rᵀ R_d)_ij = R[:, i] · b_j, each summed in that order
+    e_x = 0.5 * ((b3[0] * r01 + b3[1] * r11 + b3[2] * r21) - (r02 * b2[0] + r12 * b2[1] + r22 * b2[2]))
+    e_y = 0.5 * ((b1[0] * r02 + b1[1] * r12 + b1[2] * r22) - (r00 * b3[0] + r10 * b3[1] + r20 * b3[2]))
+    e_z = 0.5 * ((b2[0] * r00 + b2[1] * r10 + b2[2] * r20) - (r01 * b1[0] + r11 * b1[1] + r21 * b1[2]))
+    moment = (-R_KP * e_x - R_KD * rates[0], -R_KP * e_y - R_KD * rates[1], -R_KP * e_z - R_KD * rates[2])
+    return fx * r02 + fy * r12 + fz * r22, moment
 
 
 def flip_moment(my_n_mm: float) -> np.ndarray:
@@ -123,9 +131,11 @@ class Motors:
             gains = self.gains[dt_s] = (1.0 - math.exp(-dt_s / P.MOTOR_TAU_UP_S),
                                         1.0 - math.exp(-dt_s / P.MOTOR_TAU_DOWN_S))
         up, down = gains
-        # Four scalars: plain floats are ~5x faster than NumPy's per-call overhead, same arithmetic.
-        commands = command_n.tolist() if isinstance(command_n, np.ndarray) else command_n
-        self.thrusts = thrusts = [t + (c - t) * (up if c > t else down) for c, t in zip(commands, self.thrusts)]
+        # Four scalars, written out: plain floats are ~5x faster than NumPy's per-call overhead, same arithmetic.
+        c0, c1, c2, c3 = command_n.tolist() if isinstance(command_n, np.ndarray) else command_n
+        t0, t1, t2, t3 = self.thrusts
+        self.thrusts = thrusts = [t0 + (c0 - t0) * (up if c0 > t0 else down), t1 + (c1 - t1) * (up if c1 > t1 else down),
+                                  t2 + (c2 - t2) * (up if c2 > t2 else down), t3 + (c3 - t3) * (up if c3 > t3 else down)]
         return thrusts
 
 

@@ -40,8 +40,8 @@ class Capture:
 
     step: int
     t_s: float
-    truth: Truth
-    world_from_camera: np.ndarray
+    truth: Truth | None  # None (and no camera rotation or climb) after the frames end: only the track's pose
+    world_from_camera: np.ndarray | None
     climb_m_s: float
     pose: tuple[float, ...]  # (t, x, y, z, qw, qx, qy, qz)
 
@@ -112,6 +112,7 @@ class Recorder:
         self.poses: dict[int, np.ndarray] = {}
         self.captures: dict[int, Capture] = {}
         self.next_step = 0  # the next step with something to record (sim.vehicle checks it)
+        self.frames_on = True  # False once the frames end: captures then keep the pose alone
 
     def observe(self, step: int, data: mujoco.MjData) -> None:
         """After step ``step`` (or at the start, step 0): record what this step is for."""
@@ -122,9 +123,15 @@ class Recorder:
                 self.prune(step)
         if self.clock.is_capture(step):
             # mj_step leaves positions and velocities as they were before its integration:
-            # bring them to data.time, or truth lags the clock by one step.  The physics does
-            # not change (tests/test_sim.py).
+            # bring them to data.time, or truth lags the clock by one step.  It changes no
+            # state that MuJoCo integrates (tests/test_sim.py), but the rotor drag, set at
+            # control steps, reads the positions it brings up to date: so it is done at every
+            # capture, after the frames too.
             mujoco.mj_forward(self.model, data)
+            if not self.frames_on:  # the track's pose alone
+                t_s = float(data.time)
+                self.captures[step] = Capture(step, t_s, None, None, math.nan, (t_s, *map(float, data.qpos[:7])))
+                return
             world_from_camera = data.cam_xmat[self.camera].reshape(3, 3) @ MJ_TO_OURS
             self.captures[step] = Capture(step, float(data.time), camera_truth(self.model, data, self.ceiling_m),
                                           world_from_camera.copy(), float(data.qvel[2]),

@@ -207,6 +207,7 @@ def fly(config: FlightConfig, tau_source: TauSource = truth_tau,
                 stopped = not flight.decided
                 break
             flight.advance_to(flight.clock.assembly_step(loop.k))
+        flight.recorder.frames_on = False  # the flip and the perch need no more truth
         if on_frames_end is not None:
             on_frames_end()
         sampled = loop.last_capture_step  # later captures are sampled

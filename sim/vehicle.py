@@ -23,7 +23,7 @@ import numpy as np
 from sim import params as P
 from sim.config import FlightConfig
 from sim.control import CONTROL_SUBSTEPS, LaunchProfile, Motors, flip_moment, rotor_drag_n, rotor_thrust_list, \
-    velocity_control
+    velocity_control_floats
 from sim.exposure import FrameClock, Recorder
 from sim.landing import Outcome, Perching, PerchingState
 from sim.model import build
@@ -113,6 +113,7 @@ class Flight:
                 data.qpos[3:7], thrust_n = steady_attitude(np.array(start.quat), velocity)
         mujoco.mj_forward(model, data)
         self.body = model.body("cf").id
+        self.xmat, self.qvel = data.xmat[self.body], data.qvel  # views, as ctrl and qpos
         self.perching = Perching(model, data, config.ceiling_m, config.physics)
         self.motors = Motors(thrust_n)
         self.result = FlightResult(self.perching.outcome, start)
@@ -146,12 +147,12 @@ class Flight:
                 wanted, accel = self.profile.at(float(data.time))
                 self.velocity_wanted = wanted
                 self.force_ff = (P.MASS_KG * accel[0], P.MASS_KG * accel[1], P.MASS_KG * accel[2])
-            qvel = data.qvel
-            rotation = data.xmat[self.body].reshape(3, 3)
+            qvel = self.qvel.tolist()
             force = self.force_ff
             if self.drag:  # cancel the drag as the Crazyflie's integral terms would
                 force = (force[0] - drag[0], force[1] - drag[1], force[2] - drag[2])
-            thrust, moment = velocity_control(rotation, qvel[:3], qvel[3:6], self.velocity_wanted, force)
+            thrust, moment = velocity_control_floats(self.xmat.tolist(), qvel[:3], qvel[3:6],
+                                                     self.velocity_wanted.tolist(), force)
             self.command = rotor_thrust_list(thrust, moment)
         elif self.flip_on:
             self.command = self.flip_command
