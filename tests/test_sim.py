@@ -103,14 +103,16 @@ def test_mujoco_frames_agree_with_the_analytic_scene():
 
 @pytest.mark.parametrize("gear", ["compliant", "rigid"])
 def test_the_onboard_camera_sees_no_part_of_the_vehicle(gear):
-    # sim.camera renders the ceiling's geom group alone: at tilted poses near and far from
-    # the ceiling, with the legs bent to their stops, every geom gives the same pixels
+    # sim.camera renders the ceiling's geom group alone, into a framebuffer its own size: at
+    # tilted poses near and far from the ceiling, with the legs bent to their stops, every
+    # geom in MuJoCo's default framebuffer gives the same pixels
     model = build(gear=gear)
     data = mujoco.MjData(model)
     everything = mujoco.MjvOption()
     everything.geomgroup[:] = 1
     hinges = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
     rng = np.random.default_rng(7)
+    default = mujoco.Renderer(model, 160, 160)
     with CameraModel(model, noise_sigma=0.0) as camera:
         for depth_m in (0.02, 0.1, 0.5, 1.5):
             axis = rng.normal(size=3)
@@ -121,10 +123,12 @@ def test_the_onboard_camera_sees_no_part_of_the_vehicle(gear):
                 data.qpos[model.jnt_qposadr[j]] = model.jnt_range[j][int(rng.integers(2))]
             mujoco.mj_forward(model, data)
             onboard = camera.ideal(data)
-            camera.renderer.update_scene(data, camera="up", scene_option=everything)
-            assert np.array_equal(camera.render_grey(), onboard)
+            default.update_scene(data, camera="up", scene_option=everything)
+            assert np.array_equal(default.render()[:, :, 0], onboard)
             assert onboard.std() > 1.0  # the ceiling's pattern is in view
+    default.close()
     assert (gear == "compliant") == bool(hinges)
+    assert model.vis.global_.offwidth == 640  # the model keeps its own framebuffer size
 
 
 def test_camera_truth_matches_the_pose():
