@@ -16,10 +16,11 @@ Figures, each the median of ``--repeats`` runs:
   peak RSS          of a process that runs the fly command once (ru_maxrss)
   tauhil fly        the command's wall time in its own process (--quiet, the default flight:
                     the target; and with blur and rolling shutter off),
-                    and where it goes: interpreter start-up, imports, the flight, the
-                    wait for tau.png's process (studies.fly_plot: it imports matplotlib
-                    beside the flight and draws during the perch), the rest of the run,
-                    and the process's exit after the command returns (tauhil.cli.finish, as the console
+                    and where it goes: interpreter start-up, tauhil.cli's import, the
+                    command until tau.png is wanted (its imports, the flight, the outputs),
+                    the wait for tau.png's process (studies.fly_plot: started first, it
+                    imports matplotlib beside the command and draws during the perch), the
+                    rest of the run, and the process's exit after the command returns (tauhil.cli.finish, as the console
                     command ends: without the interpreter's teardown)
   video             what tauhil fly --video adds: writing the default flight's video from
                     its run folder (chase renders, overlay, H.264), per flight and per frame
@@ -155,16 +156,15 @@ FLY_PROBE = r"""
 import json, sys, time
 started = time.time()
 import tauhil.cli as cli
-import studies.fly as fly
-import studies.fly_plot as fly_plot
 imported = time.time()
+import studies.fly_plot as fly_plot  # tauhil fly's first import: what the command would import next anyway
 figures = {}
 finish = fly_plot.PlotProcess.finish
 
 def timed_finish(*args, **kwargs):
-    start = time.perf_counter()
+    figures["plot_wait_from"] = time.time()
     finish(*args, **kwargs)
-    figures["plot_wait_s"] = time.perf_counter() - start
+    figures["plot_wait_to"] = time.time()
 
 fly_plot.PlotProcess.finish = timed_finish
 code = cli.main(["fly", "--quiet", "--out", sys.argv[1], *sys.argv[2:]])
@@ -184,12 +184,14 @@ def fly_command(*extra: str) -> dict:
                               check=True)
         ended = time.time()
     f = json.loads(done.stdout.strip().splitlines()[-1])
-    main_s = f["returned"] - f["imported"]
+    before_plot = f["plot_wait_from"] - f["imported"]
     return {"wall": ended - launched, "interpreter start-up": f["started"] - launched,
-            "imports (tauhil.cli, studies.fly)": f["imported"] - f["started"],
-            "flight (model, renderer, emulator, frames, perch)": f["flight_s"],
-            "tau.png: waiting for its process after the flight": f["plot_wait_s"],
-            "rest of the run (outputs, emulator stop)": main_s - f["flight_s"] - f["plot_wait_s"],
+            "import of tauhil.cli": f["imported"] - f["started"],
+            "the command until tau.png is wanted": before_plot,
+            "  of which the flight (model, renderer, emulator, frames, perch)": f["flight_s"],
+            "  of which its imports, options and outputs": before_plot - f["flight_s"],
+            "tau.png: waiting for its process": f["plot_wait_to"] - f["plot_wait_from"],
+            "rest of the run (emulator stop)": f["returned"] - f["plot_wait_to"],
             "exit after the command returns": ended - f["returned"]}
 
 

@@ -178,17 +178,26 @@ def builtin_device_command() -> list[str] | None:
     return native_device.command() if native_device.available() else None
 
 
-def run(options: FlyOptions | None = None, progress=None, **overrides) -> dict:
+def run(options: FlyOptions | None = None, progress=None, plotter: PlotProcess | None = None, **overrides) -> dict:
     """Fly once and write the run folder; returns the summary.  ``progress(n)`` is told of frames.
+    ``plotter`` draws tau.png (studies.fly_plot; tauhil fly starts it before its imports);
+    one is started here if none is given.  Either way it is closed here.
 
     Raises Interrupted (after writing the outputs) when a signal stopped the flight."""
-    options = options or FlyOptions(**overrides)
+    plotter = plotter if plotter is not None else PlotProcess()
+    try:
+        return fly_run(options or FlyOptions(**overrides), progress, plotter)
+    finally:
+        plotter.close()
+
+
+def fly_run(options: FlyOptions, progress, plotter: PlotProcess) -> dict:
+    """:func:`run`'s flight."""
     options.check()
     config = options.flight_config()  # validates the flight's numbers before anything starts
     out = Path(options.out)
     out.mkdir(parents=True, exist_ok=True)
     emulator = EmulatorProcess(builtin_device_command()) if options.device is None else None
-    plotter = PlotProcess()  # tau.png is drawn there, beside the flight's end (studies.fly_plot)
     finished = False
     try:
         # A device on the host (the built-in one, or any tauhil emulate) reports its host's compute
@@ -201,7 +210,6 @@ def run(options: FlyOptions | None = None, progress=None, **overrides) -> dict:
         finished = True
         return summary
     finally:
-        plotter.close()
         if emulator is not None:
             emulator.release() if finished else emulator.stop()
 

@@ -30,7 +30,8 @@ from studies.output import figure
 COLUMNS = ("t_ref_s", "tau_true_at_ref_s", "ref_tau_s", "dev_tau_s", "of_x_true_per_s", "ref_of_x_per_s",
            "dev_of_x_per_s", "of_y_true_per_s", "ref_of_y_per_s", "dev_of_y_per_s")  # frames.csv's
 DRAWN = b"drawn\n"  # the child's one line, once the PNG is written
-PLOT_TIMEOUT_S = 60.0  # a plot takes about 0.2 s; beyond this the child is stopped and the flight draws it
+PLOT_TIMEOUT_S = 60.0
+NICENESS = 10  # the child's: it imports while the flight runs, and must not delay the device's answers  # a plot takes about 0.2 s; beyond this the child is stopped and the flight draws it
 
 
 def column(rows: list[dict], key: str) -> np.ndarray:
@@ -137,6 +138,7 @@ class PlotProcess:
 def main() -> int:
     """Draw the plot that the JSON document on standard input asks for."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the flight handles Ctrl-C, and still wants its plot
+    os.nice(NICENESS)  # the device in the loop, on the same core, comes first
     from studies.output import pyplot
 
     pyplot()  # imported while the flight runs

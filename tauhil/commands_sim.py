@@ -44,6 +44,17 @@ def cmd_accuracy(args: argparse.Namespace) -> int:
 
 def cmd_fly(args: argparse.Namespace) -> int:
     """``tauhil fly``: one closed-loop flight; prints the landing and the accuracy."""
+    from studies.fly_plot import PlotProcess
+
+    plotter = PlotProcess()  # first: it imports matplotlib while this process imports the simulation
+    try:
+        return fly_command(args, plotter)
+    finally:
+        plotter.close()
+
+
+def fly_command(args: argparse.Namespace, plotter) -> int:
+    """cmd_fly's flight, with tau.png drawn by ``plotter`` (studies.fly_plot.PlotProcess)."""
     from hil.urls import check_url
     from studies import fly
 
@@ -74,7 +85,7 @@ def cmd_fly(args: argparse.Namespace) -> int:
         bars[0].update(n)
 
     try:
-        summary = fly.run(options, progress=progress)
+        summary = fly.run(options, progress=progress, plotter=plotter)
     finally:
         for bar in bars:
             bar.close()
