@@ -1,13 +1,15 @@
 """tau.png: a flight's estimates against truth (thesis Fig. 3.8 style), and its optical flow.
 
 ``plot_tau`` draws it in this process.  ``PlotProcess`` draws it in a process of its own,
-started with the flight: there it imports matplotlib (about 0.4 s of CPU) on the core the
-flight does not use, instead of in a thread that would take turns with the flight for the
-interpreter, and it draws while the flight simulates the flip and the perch.  It reads one
-JSON document on its standard input, {"path", "title", "estimator", "tau_cr_s",
-"columns"}, where columns maps each of COLUMNS to a list of numbers (NaN for none), writes
-the PNG, says ``drawn`` on its standard output and exits 0.  Should it fail, the flight draws the plot itself, so tau.png is never
-lost (its errors too: it draws the same figure); it ignores SIGINT, so that a flight stopped by Ctrl-C still gets its plot.
+started first (tauhil fly starts it before its own imports): there it imports matplotlib
+(about 0.4 s of CPU) at niceness 19 on the core that the flight leaves to the device,
+instead of in a thread that would take turns with the flight for the interpreter, and it
+draws while the flight simulates the flip and the perch.  It reads one JSON document on
+its standard input, {"path", "title", "estimator", "tau_cr_s", "columns"}, where columns
+maps each of COLUMNS to a list of numbers (NaN for none), writes the PNG, says ``drawn``
+on its standard output and exits 0.  Should it fail, the flight draws the plot itself
+(the same figure, and any error it raises), so tau.png is never lost; it ignores SIGINT,
+so that a flight stopped by Ctrl-C still gets its plot.
 
     python -m studies.fly_plot < job.json
 """
@@ -30,8 +32,8 @@ from studies.output import figure
 COLUMNS = ("t_ref_s", "tau_true_at_ref_s", "ref_tau_s", "dev_tau_s", "of_x_true_per_s", "ref_of_x_per_s",
            "dev_of_x_per_s", "of_y_true_per_s", "ref_of_y_per_s", "dev_of_y_per_s")  # frames.csv's
 DRAWN = b"drawn\n"  # the child's one line, once the PNG is written
-PLOT_TIMEOUT_S = 60.0
-NICENESS = 10  # the child's: it imports while the flight runs, and must not delay the device's answers  # a plot takes about 0.2 s; beyond this the child is stopped and the flight draws it
+PLOT_TIMEOUT_S = 60.0  # a plot takes about 0.2 s; beyond this the child is stopped and the flight draws it
+NICENESS = 19  # the child's: it imports while the flight runs, and must not delay the device's answers
 
 
 def column(rows: list[dict], key: str) -> np.ndarray:
