@@ -13,7 +13,9 @@ Figures, each the median of ``--repeats`` runs:
                     the rolling shutter), and its cost against blur off
   fly wall vs sim   wall-clock time of the whole fly command at thesis conditions (start-up
                     and plot included) against its simulated time
-  peak RSS          of a process that runs the fly command once (ru_maxrss)
+  peak RSS          of a process that runs the fly command once (ru_maxrss), plus that of
+                    its largest child (tau.png's process or the built-in device): the target
+                    is on their sum
   tauhil fly        the command's wall time in its own process (--quiet, the default flight:
                     the target; and with blur and rolling shutter off),
                     and where it goes: interpreter start-up, tauhil.cli's import, the
@@ -144,12 +146,14 @@ def fly_once(camera_off: tuple[str, ...] = BLUR_OFF) -> dict:
     return {"frames_per_s": summary["run"]["frames_per_s"], "wall_s": wall, "sim_s": summary["run"]["sim_time_s"]}
 
 
-def peak_rss_mb() -> float:
-    """Peak resident memory [MB] of a process that runs one default flight."""
+def peak_rss_mb() -> tuple[float, float]:
+    """Peak resident memory [MB] of a process that runs one default flight, and of its largest child."""
     code = ("import resource, tempfile\nfrom studies import fly\nwith tempfile.TemporaryDirectory() as d: fly.run(out=d)\n"
-            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, "
+            "resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    return int(out.strip().splitlines()[-1]) / 1024.0
+    own, child = out.strip().splitlines()[-1].split()
+    return int(own) / 1024.0, int(child) / 1024.0
 
 
 FLY_PROBE = r"""
@@ -232,7 +236,8 @@ def main() -> int:
     sim_blur = statistics.median(f["sim_s"] for f in blurred)
     wall = statistics.median(f["wall_s"] for f in flights)
     sim_s = statistics.median(f["sim_s"] for f in flights)
-    rss = peak_rss_mb()
+    rss_own, rss_child = peak_rss_mb()
+    rss = rss_own + rss_child
     commands, blur_off_walls = [], []
     for _ in range(args.repeats):  # the default flight and the one with blur off in turn
         commands.append(fly_command())
@@ -253,7 +258,7 @@ def main() -> int:
     print(f"fly wall time / simulated time   {wall:.2f} s / {sim_s:.2f} s = {wall / sim_s:.2f} (target < 1)"
           f"{'' if met['realtime'] else ': NOT met'}")
     print(f"fly peak RSS                          {rss:10.0f} MB (target <= {TARGET_RSS_MB} MB)"
-          f"{'' if met['rss'] else ': NOT met'}")
+          f"{'' if met['rss'] else ': NOT met'}: the flight {rss_own:.0f} MB, its largest child {rss_child:.0f} MB")
     print(f"tauhil fly, the command               {parts['wall']:10.2f} s (target <= {TARGET_FLY_WALL_S} s): "
           f"{'met' if met['fly'] else 'NOT met'}")
     for name, seconds in parts.items():

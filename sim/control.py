@@ -131,11 +131,14 @@ class Motors:
             gains = self.gains[dt_s] = (1.0 - math.exp(-dt_s / P.MOTOR_TAU_UP_S),
                                         1.0 - math.exp(-dt_s / P.MOTOR_TAU_DOWN_S))
         up, down = gains
-        # Four scalars, written out: plain floats are ~5x faster than NumPy's per-call overhead, same arithmetic.
+        # Four scalars, written out: plain floats are ~5x faster than NumPy's per-call
+        # overhead, with the same arithmetic.
         c0, c1, c2, c3 = command_n.tolist() if isinstance(command_n, np.ndarray) else command_n
         t0, t1, t2, t3 = self.thrusts
-        self.thrusts = thrusts = [t0 + (c0 - t0) * (up if c0 > t0 else down), t1 + (c1 - t1) * (up if c1 > t1 else down),
-                                  t2 + (c2 - t2) * (up if c2 > t2 else down), t3 + (c3 - t3) * (up if c3 > t3 else down)]
+        self.thrusts = thrusts = [t0 + (c0 - t0) * (up if c0 > t0 else down),
+                                  t1 + (c1 - t1) * (up if c1 > t1 else down),
+                                  t2 + (c2 - t2) * (up if c2 > t2 else down),
+                                  t3 + (c3 - t3) * (up if c3 > t3 else down)]
         return thrusts
 
 
