@@ -179,7 +179,12 @@ def dask_executor(spec: ExecutorSpec):
             raise OSError(f"cannot reach the Dask scheduler at {spec.address}: {error}") from None
         with client:
             client.register_plugin(worker_setup_plugin(environ))
+            # each worker imports what a rollout runs now, as a local pool's do (kept
+            # referenced: Dask forgets the task of a future nobody holds)
+            imports = [client.submit(import_rollouts, workers=[address], pure=False, allow_other_workers=False)
+                       for address in client.scheduler_info()["workers"]]
             yield client.get_executor(pure=False)
+            del imports
     finally:
         if cluster is not None:
             cluster.close()
