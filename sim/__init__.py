@@ -6,11 +6,12 @@ Mesa's llvmpipe) when libEGL is installed, else OSMesa when libOSMesa is, else E
 whose failure sim.camera then explains with the packages to install.
 
 It also asks llvmpipe to rasterise in the rendering thread (``LP_NUM_THREADS=0``),
-unless the environment says otherwise: a 160 x 160 frame is too small to share out, and
-handing its tiles to rasteriser threads cost more than it saved (a render took 1.59 ms
-against 2.00 ms with two threads, medians of three runs in turn on a 2-core machine, with
-the same pixels), while those threads would also compete with the flight, the device
-and the other workers for the cores.
+unless the environment says otherwise: a 160 x 160 frame is too small to share out.
+Drawing the whole scene, a render took 1.59 ms against 2.00 ms with two rasteriser
+threads (medians of three runs in turn on a 2-core machine, the same pixels); drawing the
+ceiling alone, as sim.camera does, 0.64-0.67 ms against 0.56-0.79 ms (three runs each),
+no gain, while those threads would compete with the flight, the device and the other
+workers for the cores.
 """
 
 import ctypes.util
