@@ -228,7 +228,8 @@ def fly_logged(options: FlyOptions, config: FlightConfig, loop: DeviceInTheLoop,
             if options.device is not None:  # a given device: a bad URL or an unreachable device fails first
                 loop.connect()
                 on_ready = None
-            def frames_end() -> None:
+
+            def frames_end() -> None:  # the last row is whole once the frames end
                 loop.complete_pending()
                 plotter.send(loop.log.rows, Path(options.out) / "tau.png", options)
 

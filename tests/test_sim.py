@@ -16,7 +16,7 @@ from reference import Scene, SinePattern, estimate
 from reference.scene import ground_truth
 from sim import params as P
 from sim.camera import CameraModel, camera_truth
-from sim.control import MIX, Motors, flip_moment, rotor_thrusts
+from sim.control import MIX, Motors, flip_moment, rotor_thrusts, velocity_control
 from sim.flight import FlightConfig, fly, truth_tau
 from sim.latency import Latency, TauReading
 from sim.model import CeilingPattern, build
@@ -190,6 +190,29 @@ def test_motor_lag_rises_faster_than_it_falls():
     down = 0.1 - motors.step(np.zeros(4), 0.05)[0]
     assert up == pytest.approx(0.1 * (1 - np.exp(-1)))
     assert down == pytest.approx(0.1 * (1 - np.exp(-1 / 3)))
+
+
+def test_the_velocity_controller_is_the_geometric_law_in_matrices():
+    # sim.control writes Lee et al.'s law out in floats; here it is in 3x3 matrices:
+    # F = m g z + K (v* - v) + F_ff, b3 = F/|F|, b2 ∥ b3 × x, R_d = [b2 × b3, b2, b3],
+    # e_R = vee(R_dᵀ R - Rᵀ R_d)/2, M = -k_R e_R - k_ω ω, T = F · R z
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(11)
+    gains = np.array([P.KD_XY, P.KD_XY, P.KD_Z])
+    for _ in range(50):
+        rotation = Rotation.from_rotvec(rng.normal(scale=0.6, size=3)).as_matrix()
+        v, w, wanted, ff = rng.normal(size=3), rng.normal(size=3), rng.normal(size=3), rng.normal(scale=0.01, size=3)
+        force = np.array([0.0, 0.0, P.MASS_KG * P.GRAVITY_M_S2]) + gains * (wanted - v) + ff
+        b3 = force / np.linalg.norm(force)
+        b2 = np.cross(b3, [1.0, 0.0, 0.0])
+        b2 /= np.linalg.norm(b2)
+        desired = np.column_stack([np.cross(b2, b3), b2, b3])
+        skew = 0.5 * (desired.T @ rotation - rotation.T @ desired)
+        moment = -P.R_KP * np.array([skew[2, 1], skew[0, 2], skew[1, 0]]) - P.R_KD * w
+        thrust, got = velocity_control(rotation, v, w, wanted, tuple(ff))
+        assert thrust == pytest.approx(force @ rotation[:, 2], rel=1e-12)
+        np.testing.assert_allclose(got, moment, rtol=1e-10, atol=1e-15)
 
 
 @pytest.mark.parametrize("fps", [30, 0, 3000, 7])
