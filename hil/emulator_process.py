@@ -21,7 +21,8 @@ from hil.faults import Faults
 def emulator_command(timing: str = "none", faults: Faults = Faults(), listen: str = "tcp://127.0.0.1:0") -> list[str]:
     """The command line of the Python emulator serving on ``listen`` until its stdin closes."""
     spec = {"listen": listen, "timing": timing, "faults": asdict(faults), "stop_with_stdin": True}
-    return [sys.executable, "-m", "hil.emulator", json.dumps(spec)]
+    # -P: the package this process runs, not a folder of the same name in the working directory
+    return [sys.executable, "-P", "-m", "hil.emulator", json.dumps(spec)]
 
 
 class EmulatorProcess:

@@ -90,7 +90,8 @@ class PlotProcess:
 
     def __init__(self) -> None:
         try:
-            self.child = subprocess.Popen([sys.executable, "-m", "studies.fly_plot"], stdin=subprocess.PIPE,
+            # -P: this process's own studies package, not a folder of that name in the working directory
+            self.child = subprocess.Popen([sys.executable, "-P", "-m", "studies.fly_plot"], stdin=subprocess.PIPE,
                                           stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
         except OSError:
             self.child = None

@@ -180,6 +180,18 @@ def test_the_plot_process_draws_the_tau_png_the_flight_would_draw(tmp_path):
     assert plotter.child.returncode == 0
 
 
+def test_the_plot_process_runs_this_package_from_any_working_directory(tmp_path, monkeypatch):
+    # a folder named studies where the command is run must not stand in for the package
+    from studies.fly_plot import PlotProcess
+
+    (tmp_path / "studies").mkdir()
+    (tmp_path / "studies" / "__init__.py").write_text("raise SystemExit('not tauhil')\n")
+    monkeypatch.chdir(tmp_path)
+    plotter = PlotProcess()
+    plotter.send(plot_rows(), tmp_path / "tau.png", fly.FlyOptions())
+    assert plotter.wait() and (tmp_path / "tau.png").stat().st_size > 10_000
+
+
 def test_a_plot_process_that_died_leaves_tau_png_to_the_flight(tmp_path):
     from studies.fly_plot import PlotProcess, plot_tau
 
