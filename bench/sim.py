@@ -22,8 +22,9 @@ Figures, each the median of ``--repeats`` runs:
                     command until tau.png is wanted (its imports, the flight, the outputs),
                     the wait for tau.png's process (studies.fly_plot: started first, it
                     imports matplotlib beside the command and draws during the perch), the
-                    rest of the run, and the process's exit after the command returns (tauhil.cli.finish, as the console
-                    command ends: without the interpreter's teardown)
+                    rest of the run, and the process's exit after the command returns
+                    (tauhil.cli.finish, as the console command ends: without the
+                    interpreter's teardown)
   video             what tauhil fly --video adds: writing the default flight's video from
                     its run folder (chase renders, overlay, H.264), per flight and per frame
 

@@ -34,7 +34,7 @@ CHASE_FOVY_DEG = 50.0
 CEILING_GROUP = 2
 """The ceiling's geom group: the only geoms the onboard camera renders (sim.camera).  The
 vehicle lies behind the camera's image plane, so leaving its geoms out changes no pixel
-(tests/test_sim_camera.py), and a render costs about half as much (bench/sim.py).  The
+(tests/test_sim.py), and a render costs about half as much (bench/sim.py).  The
 chase view (studies.video) shows every group MuJoCo shows by default, this one too."""
 
 
