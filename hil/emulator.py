@@ -37,15 +37,20 @@ class Emulator:
         self.faults = faults
         self.injector = Injector(faults)
         self.counters: Counter[str] = Counter()
-        self.stop_event = threading.Event()
+        # Set by stop(), read by the servers' loops.  A plain attribute, not a
+        # threading.Event: signal handlers call stop(), and Python runs a handler in the
+        # main thread between two bytecodes, which may be inside an Event's own lock
+        # (its wait, or a set() a second signal interrupts); Event.set would then wait
+        # for that lock forever.
+        self.stopping = False
 
     def link(self, framing: str) -> DeviceLink:
         """A new connection's device end ("tcp" or "uart" framing)."""
         return DeviceLink(self.firmware, framing, self.injector)
 
     def stop(self) -> None:
-        """Ask every server of this emulator to stop (any thread; signal handlers call it)."""
-        self.stop_event.set()
+        """Ask every server of this emulator to stop (any thread; signal handlers call it: it takes no lock)."""
+        self.stopping = True
 
     def summary(self) -> dict:
         """Counters of the links and the firmware, for the stop line."""

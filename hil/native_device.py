@@ -15,6 +15,7 @@ from __future__ import annotations
 import signal
 import subprocess
 import threading
+import time
 
 from hil import firmware_build as fb
 from hil.emulator import parse_listen
@@ -141,8 +142,9 @@ def run(listen: str = "tcp://127.0.0.1:5000", faults: Faults = Faults(), allow_r
     direct = not faults.any
     device = EmulatorProcess(command("pty" if kind == "pty" else listen if direct else "tcp://127.0.0.1:0",
                                      idle_timeout_s, allow_remote=allow_remote))
-    stop = threading.Event()
-    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    stop: list[int] = []  # what asked for the stop; a list, not an Event: see hil.emulator.Emulator.stopping
+    previous = {sig: signal.signal(sig, lambda signum, _: stop.append(signum))
+                for sig in (signal.SIGINT, signal.SIGTERM)}
     proxy = None
     try:
         upstream = f"pty {pty_path(device)}" if kind == "pty" else device.url()
@@ -158,9 +160,9 @@ def run(listen: str = "tcp://127.0.0.1:5000", faults: Faults = Faults(), allow_r
             announce(f"listening on {proxy.url} (faults in front of the C firmware at {upstream})")
             threading.Thread(target=proxy.serve, daemon=True, name="fault-proxy").start()
         if stop_stream is not None:
-            threading.Thread(target=lambda: (stop_stream.read(), stop.set()), daemon=True).start()
-        while not stop.wait(0.1) and device.process.poll() is None:
-            pass
+            threading.Thread(target=lambda: (stop_stream.read(), stop.append(0)), daemon=True).start()
+        while not stop and device.process.poll() is None:
+            time.sleep(0.1)
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)

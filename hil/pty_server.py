@@ -41,7 +41,7 @@ class PtyServer:
     def serve(self) -> None:
         """The loop; closes the pty at the end."""
         try:
-            while not self.emulator.stop_event.is_set() and not self.link.closed:
+            while not self.emulator.stopping and not self.link.closed:
                 self.step()
         finally:
             self.emulator.counters.update(self.link.counters)

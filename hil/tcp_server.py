@@ -101,7 +101,7 @@ class TcpServer:
     def serve(self) -> None:
         """The loop; closes every socket at the end."""
         try:
-            while not self.emulator.stop_event.is_set():
+            while not self.emulator.stopping:
                 self.step()
         finally:
             for client in list(self.clients):

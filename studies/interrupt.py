@@ -34,21 +34,26 @@ def raise_interrupted(signum, frame) -> None:
 
 
 class StopRequest:
-    """Set by the first signal: ``is_set()`` for the run to poll, ``signum`` which one."""
+    """Set by the first signal: ``is_set()`` for the run to poll, ``signum`` which one.
+
+    It takes no lock, unlike a threading.Event: Python runs a signal handler in the main
+    thread between two bytecodes, which may be inside an Event's own lock (a set() that
+    a second signal interrupts), and Event.set would then wait for that lock forever.
+    """
 
     def __init__(self) -> None:
-        self.event = threading.Event()
+        self.asked = False
         self.signum = signal.SIGINT
 
     def is_set(self) -> bool:
         """Whether a stop was asked for."""
-        return self.event.is_set()
+        return self.asked
 
     def set(self, signum: int = signal.SIGINT) -> None:
         """Ask the run to stop, remembering the first signal's number."""
-        if not self.event.is_set():
+        if not self.asked:
             self.signum = signum
-        self.event.set()
+        self.asked = True
 
 
 @contextmanager
