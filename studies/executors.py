@@ -41,6 +41,18 @@ EXECUTOR_FORMS = "local, dask://HOST:PORT or dask-local:N"
 BLAS_SETTINGS = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 FORWARDED = ("TAUHIL_CACHE", "TAUHIL_KERNEL")  # tauhil's own switches, as the client has them
 CONNECT_TIMEOUT_S = 10  # to reach a scheduler: a live one answers in milliseconds
+# What a LocalCluster started for a run changes in Dask's configuration: its servers'
+# periodic work.  Every wake-up of a worker's event loop takes the GIL from the rollout
+# in its task thread, and the scheduler and the nannies share the client's process, and
+# the machine's cores, with the workers.  An idle cluster of 2 took 8 % of a core with
+# Dask's defaults (the client's process 3.9 %, each worker about 2 %), 1.2 % with these.
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,  # samples every thread's stack each 10 ms; nobody reads it
+    "distributed.admin.tick.interval": "1s",  # each server's event-loop watchdog, 20 ms by default
+    "distributed.admin.system-monitor.interval": "5s",  # psutil's host metrics, 0.5 s by default
+    "distributed.worker.memory.monitor-interval": "1s",  # the nannies' memory checks, 0.1 s by default
+    "distributed.scheduler.work-stealing": False,  # equal rollouts, queued on the scheduler: nothing to balance
+}
 M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3  # glibc's mallopt parameters (malloc.h)
 HEAP_THRESHOLD_BYTES = 32 << 20  # glibc's own ceiling for its adaptive mmap threshold on 64-bit
 
@@ -168,9 +180,7 @@ def dask_executor(spec: ExecutorSpec):
         if local:
             import dask
 
-            # Dask's statistical profiler samples every thread's stack each 10 ms, a few per
-            # cent of a rollout's time; nobody reads it here.
-            with dask.config.set({"distributed.worker.profile.enabled": False}), sigint_ignored():
+            with dask.config.set(LOCAL_CLUSTER_CONFIG), sigint_ignored():
                 cluster = LocalCluster(n_workers=spec.workers, threads_per_worker=1, processes=True,
                                        dashboard_address=None, silence_logs=logging.ERROR, env=environ)
         try:
