@@ -212,7 +212,7 @@ def local_executor(workers: int):
 
     The workers start at once, each importing what a rollout needs, instead of at the
     first submit: meanwhile the caller readies its first tasks (learn's first sample
-    imports scipy.stats, about 0.6 s)."""
+    imports scipy.special, about 0.3 s)."""
     if workers <= 1:
         yield None
         return

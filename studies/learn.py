@@ -66,7 +66,7 @@ def run(config: LearnConfig = LearnConfig(), out: Path = Path("results/learn"), 
         with executor_or_local(executor, workers) as pool:
             for episode in range(config.episodes):
                 thetas = distribution.sample(config.rollouts, rng)
-                if episode == 0:  # after the first sample's import of scipy.stats, which it would slow
+                if episode == 0:  # after the first sample's import of scipy.special, which it would slow
                     preload_pyplot()  # while the rollouts run, for the plots at the end
                 seeds = rng.integers(0, 2**31 - 1, size=config.rollouts)
                 specs = [replace(config.conditions, tau_cr_s=ephe.to_flight(t)[0], my_n_mm=ephe.to_flight(t)[1],

@@ -38,11 +38,26 @@ def test_samples_stay_within_the_bounds(mu0, sigma0, seed):
     assert ((samples >= ephe.LOWER) & (samples <= ephe.UPPER)).all()
 
 
-def test_sampling_is_seeded():
-    dist = ephe.initial()
-    a = dist.sample(8, np.random.default_rng(1))
-    b = dist.sample(8, np.random.default_rng(1))
-    assert np.array_equal(a, b)
+@given(st.floats(-30.0, 8.0), st.sampled_from([1e-9, 1e-3, 0.5, 3.0, 40.0]), st.booleans(), st.floats(-10.0, 10.0),
+       st.sampled_from([1e-12, 0.3, 2.0]), st.integers(1, 20), st.integers(0, 2**32 - 1))
+def test_truncated_normal_draws_are_scipys_bit_for_bit(a, width, mirrored, loc, scale, n, seed):
+    from scipy.stats import truncnorm
+
+    a, b = (-(a + width), -a) if mirrored else (a, a + width)  # both tails, and intervals across the middle
+    ours = ephe.truncated_normal(a, b, loc, scale, n, np.random.default_rng(seed))
+    scipys = truncnorm.rvs(a, b, loc=loc, scale=scale, size=n, random_state=np.random.default_rng(seed))
+    assert np.array_equal(ours, scipys, equal_nan=True)
+
+
+def test_an_episode_samples_as_scipy_does():
+    from scipy.stats import truncnorm
+
+    dist, rng = ephe.initial(), np.random.default_rng(1)
+    samples = dist.sample(8, np.random.default_rng(1))
+    a, b = (ephe.LOWER - dist.mu) / dist.sigma, (ephe.UPPER - dist.mu) / dist.sigma
+    for i in range(2):  # one column after the other from the same generator, as sample() draws them
+        expected = truncnorm.rvs(a[i], b[i], loc=dist.mu[i], scale=dist.sigma[i], size=8, random_state=rng)
+        assert np.array_equal(samples[:, i], expected)
 
 
 def test_reward_terms():
