@@ -5,7 +5,8 @@ operation the C performs without a counterpart in C's own arithmetic: the float3
 elimination, the warp's Q16.16 coordinates and quintic weights, the frame interval's
 float64 products, the float64 operations of hil/kernel_imu.py (emulated in integers),
 the square root, fused multiply-add, sine and 1 - cosine of float32 values, and the
-rotation with NumPy's float32 matrix products (which OpenBLAS fuses on this machine).
+rotation and its float32 matrix-vector product (hil/kernel_imu.py's, not NumPy's @, whose
+roundings follow the BLAS kernel a CPU selects).
 """
 
 from __future__ import annotations
@@ -275,14 +276,25 @@ def test_rotation_equals_the_specifications(gyro, dt_s):
 
 
 moderate_f32 = st.one_of(st.floats(-2.0**40, 2.0**40, width=32), st.sampled_from([F32(0), F32(-0.0)]))
-"""Entries whose products and sums stay finite: NumPy's NaN signs are not the point."""
+"""Entries whose products and sums stay finite and normal: the error bound below holds there."""
+ROTATE_ROUNDINGS = 3  # each row: three multiplies and two adds, or two fused and one plain, rounded
 
 
 @given(hnp.arrays(np.float32, (3, 3), elements=moderate_f32), hnp.arrays(np.float32, 3, elements=moderate_f32))
-def test_matrix_vector_products_are_numpys(matrix, vector):
+@example(np.full((3, 3), 409139.0, np.float32), np.full(3, 2.2751564e7, np.float32))  # NumPy's @ rounds row 2 otherwise
+def test_matrix_vector_products_are_the_python_devices_and_near_exact(matrix, vector):
+    """The firmware's R v has the Python device's bits (hil.kernel_imu.rotate_f32, in the
+    order firmware/core/imu.c documents; NumPy's @ rounds as its BLAS kernel does), and each
+    entry lies within the rounding bound of the exact product: |error| <= γ Σ_j |r_ij v_j|,
+    γ = n u / (1 - n u), u = 2^-24, n = 3 roundings a row (Higham, Accuracy and Stability of
+    Numerical Algorithms, 2nd ed., SIAM 2002, §3.1), plus half the smallest subnormal a rounding."""
     rotate = c_function("tauhil_rotate_f32", None, [ctypes.c_void_p] * 3)
     out = np.zeros(3, np.float32)
     rotate(np.ascontiguousarray(matrix).ctypes.data, vector.ctypes.data, out.ctypes.data)
-    with np.errstate(all="ignore"):
-        expected = matrix @ vector
-    assert out.tobytes() == expected.tobytes()
+    assert out.tobytes() == kernel_imu.rotate_f32(matrix, vector).tobytes()
+    u = Fraction(1, 2**24)
+    gamma = ROTATE_ROUNDINGS * u / (1 - ROTATE_ROUNDINGS * u)
+    tiny = ROTATE_ROUNDINGS * Fraction(float(np.finfo(np.float32).smallest_subnormal)) / 2
+    for i in range(3):
+        terms = [Fraction(float(matrix[i, j])) * Fraction(float(vector[j])) for j in range(3)]
+        assert abs(Fraction(float(out[i])) - sum(terms)) <= gamma * sum(abs(t) for t in terms) + tiny

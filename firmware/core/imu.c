@@ -7,9 +7,11 @@
  * matrix product is fma(a_i2, b_2j, fma(a_i1, b_1j, fma(a_i0, b_0j, 0))), and a
  * matrix-vector product's rows 0 and 1 are 0 + ((a_0 v_0 + a_1 v_1) + a_2 v_2), row 2
  * 0 + fma(a_22, v_2, fma(a_20, v_0, a_21 v_1)): the order of OpenBLAS's Haswell and
- * SkylakeX kernels, which NumPy's @ used where the kernel was first written.  Other
- * BLAS kernels (AMD Zen's) round differently, so hil.kernel_imu computes these products
- * itself in this order (fma_f32, rotate_f32, rotation_f32) instead of through @.
+ * SkylakeX kernels for most entries.  NumPy's @ is not the specification: its roundings
+ * follow the BLAS kernel a CPU selects (AMD Zen's differ), and even the Haswell kernel
+ * rounds some rows otherwise, so hil.kernel_imu computes these products itself in this
+ * order (fma_f32, rotate_f32, rotation_f32), and tests/test_firmware_arithmetic.py holds
+ * the C to it.
  */
 #include "imu.h"
 
