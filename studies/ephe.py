@@ -61,8 +61,9 @@ def truncated_normal(a: float, b: float, loc: float, scale: float, n: int, rng: 
     from scipy import special
 
     q = rng.uniform(size=n)
+    left_tail = float(a) < 0  # the nearer tail
     a, b = np.full(n, float(a)), np.full(n, float(b))
-    if a[0] < 0:  # the left tail is the nearer one: Φ(x) = Φ(a) + q P(a, b)
+    if left_tail:  # Φ(x) = Φ(a) + q P(a, b)
         log_phi = special.logsumexp([special.log_ndtr(a), np.log(q) + log_gauss_mass(a, b)], axis=0)
         x = special.ndtri_exp(log_phi)
     else:  # mirrored: Φ(-x) = Φ(-b) + (1 - q) P(a, b)

@@ -39,7 +39,7 @@ def test_samples_stay_within_the_bounds(mu0, sigma0, seed):
 
 
 @given(st.floats(-30.0, 8.0), st.sampled_from([1e-9, 1e-3, 0.5, 3.0, 40.0]), st.booleans(), st.floats(-10.0, 10.0),
-       st.sampled_from([1e-12, 0.3, 2.0]), st.integers(1, 20), st.integers(0, 2**32 - 1))
+       st.sampled_from([1e-12, 0.3, 2.0]), st.integers(0, 20), st.integers(0, 2**32 - 1))
 def test_truncated_normal_draws_are_scipys_bit_for_bit(a, width, mirrored, loc, scale, n, seed):
     from scipy.stats import truncnorm
 
