@@ -276,8 +276,8 @@ def test_rotation_equals_the_specifications(gyro, dt_s):
 
 
 moderate_f32 = st.one_of(st.floats(-2.0**40, 2.0**40, width=32), st.sampled_from([F32(0), F32(-0.0)]))
-"""Entries whose products and sums stay finite and normal: the error bound below holds there."""
-ROTATE_ROUNDINGS = 3  # each row: three multiplies and two adds, or two fused and one plain, rounded
+"""Entries whose products and sums stay finite (the bound below allows for their underflow)."""
+ROTATE_ROUNDINGS = 3  # a row is a length-3 inner product: a term meets at most its multiply and two adds
 
 
 @given(hnp.arrays(np.float32, (3, 3), elements=moderate_f32), hnp.arrays(np.float32, 3, elements=moderate_f32))
