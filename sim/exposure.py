@@ -70,14 +70,16 @@ class FrameClock:
         """True at a sub-frame node (only for cameras that render over time)."""
         return self.over_time and step % self.node_steps == 0
 
+    def frames_after(self, step: int) -> int:
+        """The index of the first frame captured after ``step``."""
+        return max(0, -(-(step + 1 - self.first_capture) // self.steps_per_frame))
+
     def next_event(self, step: int) -> int:
         """The first step after ``step`` that is a node or a capture."""
-        following = step + 1
-        k = max(0, -(-(following - self.first_capture) // self.steps_per_frame))
-        capture = self.first_capture + k * self.steps_per_frame
+        capture = self.capture_step(self.frames_after(step))
         if not self.over_time:
             return capture
-        return min(capture, -(-following // self.node_steps) * self.node_steps)
+        return min(capture, -(-(step + 1) // self.node_steps) * self.node_steps)
 
     def end_node(self, capture: int) -> int:
         """The first node at or after the end of frame ``capture``'s last exposure."""
@@ -112,12 +114,15 @@ class Recorder:
         self.poses: dict[int, np.ndarray] = {}
         self.captures: dict[int, Capture] = {}
         self.next_step = 0  # the next step with something to record (sim.vehicle checks it)
-        self.frames_on = True  # False once the frames end: captures then keep the pose alone
+        self.frames_on = True  # False once the frames end: no more nodes, and captures keep the pose alone
 
     def observe(self, step: int, data: mujoco.MjData) -> None:
         """After step ``step`` (or at the start, step 0): record what this step is for."""
-        self.next_step = self.clock.next_event(step)
-        if self.clock.is_node(step):
+        if not self.frames_on:  # the flip and the perch: captures alone, for the track's pose
+            self.next_step = self.clock.capture_step(self.clock.frames_after(step))
+        else:
+            self.next_step = self.clock.next_event(step)
+        if self.clock.is_node(step) and self.frames_on:
             self.poses[step] = data.qpos[:7].copy()
             if step % 64 == 0:
                 self.prune(step)

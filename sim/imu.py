@@ -79,8 +79,14 @@ def rotation_vector(rotation: np.ndarray) -> np.ndarray:
 
 
 def tilted(vector: np.ndarray, about_x_rad: float, about_y_rad: float) -> np.ndarray:
-    """``vector`` turned by small angles about x and y (first order, then normalised)."""
-    turned = vector + np.cross(np.array([about_x_rad, about_y_rad, 0.0]), vector)
+    """``vector`` turned by small angles about x and y (first order, then normalised).
+
+    The cross product a × v, a = (about_x, about_y, 0), is written out in floats with
+    numpy.cross's own products and differences (its zero component included, so that
+    signed zeros come out alike): numpy.cross took 25 µs a frame for three components."""
+    ax, ay, az = about_x_rad, about_y_rad, 0.0
+    vx, vy, vz = (float(v) for v in vector)
+    turned = np.array([vx + (ay * vz - az * vy), vy + (az * vx - ax * vz), vz + (ax * vy - ay * vx)])
     return turned / np.linalg.norm(turned)
 
 

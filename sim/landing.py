@@ -98,6 +98,7 @@ class Perching:
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, ceiling_m: float,
                  physics: Physics = Physics.idealised()) -> None:
         self.model, self.data, self.ceiling_m, self.physics = model, data, ceiling_m, physics
+        self.limited = physics.pads_limited  # read at every step: a plain attribute
         self.ceiling = model.geom("ceiling").id
         self.pads = [model.geom(f"pad{i}").id for i in range(4)]
         self.pad_index = {pad: i for i, pad in enumerate(self.pads)}
@@ -131,7 +132,7 @@ class Perching:
     def update(self, t_s: float) -> bool:
         """Catch and release pads; True on the step of the first contact of any kind."""
         touched = self.touching() if self.data.ncon else {}
-        if self.physics.pads_limited and any(self.stuck):
+        if self.limited and any(self.stuck):
             self.release_overloaded()
         if not touched:
             return False
@@ -159,7 +160,7 @@ class Perching:
     def catches(self, i: int, contact: int) -> bool:
         """Whether pad i, touching through ``contact``, catches on this step."""
         self.slip = math.nan
-        if not self.physics.pads_limited:
+        if not self.limited:
             return True
         mujoco.mj_contactForce(self.model, self.data, contact, self.force)
         normal = abs(float(self.force[0]))
@@ -177,13 +178,20 @@ class Perching:
         data, outcome = self.data, self.outcome
         gain = P.TIMESTEP_S / HOLD_FILTER_S
         # MuJoCo puts the equality rows first in the constraint arrays, ne of them (mjData.ne)
-        ids, forces = data.efc_id[:data.ne].tolist(), data.efc_force[:data.ne].tolist()
+        # (it runs at every step while a pad is caught: the lists are read once, and a
+        # connect's three rows, world x, y, z, are found by the list's own search: MuJoCo
+        # makes an equality's rows one after another)
+        ne = data.ne
+        ids, forces = data.efc_id[:ne].tolist(), data.efc_force[:ne].tolist()
         released = False
         for i, eq in enumerate(self.equalities):
             if not self.stuck[i]:
                 continue
-            rows = [f for e, f in zip(ids, forces) if e == eq]  # a connect's three rows: world x, y, z
-            fx, fy, fz = rows if len(rows) == 3 else (0.0, 0.0, 0.0)
+            if ids.count(eq) == 3:
+                k = ids.index(eq)
+                fx, fy, fz = forces[k:k + 3]
+            else:
+                fx = fy = fz = 0.0
             pull = math.sqrt(fx * fx + fy * fy + max(fz, 0.0) ** 2)  # efc z > 0: the pad holds the vehicle up
             self.pull_n[i] += (pull - self.pull_n[i]) * gain
             outcome.max_pull_n = max(outcome.max_pull_n, self.pull_n[i])
@@ -195,11 +203,6 @@ class Perching:
                 released = True
         if released:  # else the count stands
             self.settle_count()
-
-    @property
-    def holding(self) -> bool:
-        """True while a pad is caught (its hold must be watched, contact or not)."""
-        return self.outcome.pads_attached > 0
 
     def settle_count(self) -> None:
         """The pads attached now, and when the last of them caught."""

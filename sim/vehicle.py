@@ -182,7 +182,8 @@ class Flight:
         if MIN_DEPTH_TRACKED_M < clearance < result.min_clearance_m:
             result.min_clearance_m = clearance
         perching = self.perching
-        if (data.ncon or perching.holding) and perching.update(t_s):
+        # update() has work without a contact only while a pad that may let go is caught
+        if (data.ncon or perching.limited and perching.outcome.pads_attached) and perching.update(t_s):
             self.flip_on = False  # the moment stops at the first contact
             self.command = NO_THRUST
         first = perching.outcome.first_contact_s
