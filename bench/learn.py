@@ -5,9 +5,10 @@ conditions: 3 m/s, 90 deg, 100 FPS, tau from ``--tau-source``), timed end to end
 its start-up, pool and plots.  Ratios come from runs made one after another in this
 invocation, so that they share the machine's load; with ``--repeats`` above 1 each
 comparison is made that many times, alternating, and the median ratio is printed.  The
-targets are on wall time; each run's CPU time (user + system, of the command and the
-workers it waited for) is printed beside it, and its ratio too, as the figure that other
-processes on the machine disturb least.
+targets are on wall time; each run's CPU time (user + system, of the command and of every
+process it started, a LocalCluster's fork server and its workers among them: this
+process adopts them, adopt_orphans) is printed beside it, and its ratio too, as the
+figure that other processes on the machine disturb least.
 
   cache    2 workers with the worker-lifetime caches (sim.cache) against TAUHIL_CACHE=off,
            which rebuilds the model and renderer every rollout: target >= 1.8x
@@ -38,6 +39,7 @@ grid takes 1.8x as long with it).
 from __future__ import annotations
 
 import argparse
+import ctypes
 import os
 import resource
 import statistics
@@ -49,6 +51,7 @@ import time
 CACHE_RATIO_TARGET = 1.8
 DASK_OVERHEAD_TARGET = 0.10
 STUDY_TARGET_S = 600.0
+PR_SET_CHILD_SUBREAPER = 36  # prctl(2), linux/prctl.h
 PARTS = ("cache", "workers", "dask", "realism", "study")
 
 
@@ -58,13 +61,38 @@ def children_cpu_s() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
+def adopt_orphans() -> bool:
+    """Become the subreaper of the commands run here (prctl PR_SET_CHILD_SUBREAPER): a
+    process that outlives its command, as a Dask LocalCluster's fork server does by the
+    moment it takes to exit after the command, then comes to this process, which reaps it
+    (reap_orphans) with the workers it reaped, so that their CPU time counts.  False where
+    Linux's prctl is not there."""
+    try:
+        prctl = ctypes.CDLL(None, use_errno=True).prctl
+    except (AttributeError, OSError):
+        return False
+    return prctl(PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0) == 0
+
+
+def reap_orphans() -> None:
+    """Wait for every child left (the commands' orphans, once they exit)."""
+    while True:
+        try:
+            os.waitpid(-1, 0)
+        except ChildProcessError:
+            return
+
+
 def timed(arguments: list[str], environ: dict | None = None) -> tuple[float, float]:
-    """Wall and CPU time [s] of one tauhil command, writing to a scratch folder."""
+    """Wall and CPU time [s] of one tauhil command, writing to a scratch folder: the wall
+    time until the command exits, the CPU time of it and of every process it started."""
     with tempfile.TemporaryDirectory() as out:
         cpu, start = children_cpu_s(), time.perf_counter()
         subprocess.run([sys.executable, "-m", "tauhil", *arguments, "--out", out, "--quiet"], check=True,
                        stdout=subprocess.DEVNULL, env={**os.environ, **(environ or {})})
-        return time.perf_counter() - start, children_cpu_s() - cpu
+        wall = time.perf_counter() - start
+        reap_orphans()
+        return wall, children_cpu_s() - cpu
 
 
 def learn(args, workers: int = 2, executor: str = "local", cache: bool = True,
@@ -108,6 +136,7 @@ def main() -> int:
     parser.add_argument("--parts", nargs="+", choices=PARTS, default=["cache", "workers", "dask", "realism"])
     parser.add_argument("--repeats", type=int, default=3, help="pairs per comparison (default 3)")
     args = parser.parse_args()
+    adopt_orphans()
     print(f"EPHE, {args.episodes} episodes x 8 rollouts, tau from {args.tau_source}, IMU {args.imu}; "
           f"on {os.cpu_count()} cores", flush=True)
     met = []

@@ -9,7 +9,9 @@
   then ``dask worker tcp://HOST:PORT`` on each machine, with tauhil and the GL
   libraries installed there);
 * ``dask-local:N``: a ``distributed.LocalCluster`` of N worker processes on this machine,
-  one thread each, started for the run and stopped after it.
+  one thread each, started for the run and stopped after it.  Its nannies start the
+  workers from multiprocessing's fork server, which this process starts before it
+  imports ``distributed`` itself (start_forkserver).
 
 From Python, ``executor=`` also takes any object with ``submit(fn, *args) -> Future``
 (a ``concurrent.futures`` pool, Dask's ``Client.get_executor()``); it is used as it is.
@@ -52,7 +54,9 @@ LOCAL_CLUSTER_CONFIG = {
     "distributed.admin.system-monitor.interval": "5s",  # psutil's host metrics, 0.5 s by default
     "distributed.worker.memory.monitor-interval": "1s",  # the nannies' memory checks, 0.1 s by default
     "distributed.scheduler.work-stealing": False,  # equal rollouts, queued on the scheduler: nothing to balance
+    "distributed.worker.multiprocessing-method": "forkserver",  # start_forkserver says why
 }
+FORKSERVER_PRELOAD = ("distributed", "studies.rollout")  # what every dask-local worker imports first
 M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3  # glibc's mallopt parameters (malloc.h)
 HEAP_THRESHOLD_BYTES = 32 << 20  # glibc's own ceiling for its adaptive mmap threshold on 64-bit
 
@@ -166,15 +170,43 @@ def sigint_ignored():
         signal.signal(signal.SIGINT, previous)
 
 
+def start_forkserver(environ: dict) -> None:
+    """Start multiprocessing's fork server for a LocalCluster's workers, now, in the
+    workers' environment (``environ`` where this process has not set it) and with SIGINT
+    ignored (sigint_ignored): it imports FORKSERVER_PRELOAD while this process imports
+    ``distributed`` itself, on the other core, and each worker is then a fork of it.
+
+    With Dask's default, "spawn", each nanny starts a fresh interpreter that imports
+    ``distributed`` (0.5 s of CPU) after this process has; from a fork server started
+    here the cluster of 2 was up 0.3-0.4 s sooner on 2 cores.  The server is a process
+    of its own, single-threaded when it forks, so none of this process's threads (its
+    event loop's among them) is copied into a worker, as "fork" would.  As the standard
+    library's fork server always does, it lasts as long as this process and serves any
+    later cluster; one already running is used as it is."""
+    import multiprocessing.forkserver
+
+    multiprocessing.get_context("forkserver").set_forkserver_preload(list(FORKSERVER_PRELOAD))
+    unset = [name for name in environ if not os.environ.get(name)]
+    os.environ.update({name: environ[name] for name in unset})
+    try:
+        with sigint_ignored():
+            multiprocessing.forkserver.ensure_running()
+    finally:
+        for name in unset:
+            del os.environ[name]
+
+
 @contextmanager
 def dask_executor(spec: ExecutorSpec):
     """A Dask client's executor for ``spec``, with the workers set up; closed after."""
     import logging
 
-    from distributed import Client, LocalCluster
-
     local = spec.kind == "dask-local"
     environ = worker_environment(local)
+    if local:
+        start_forkserver(environ)  # before distributed's import here, which it then runs beside
+    from distributed import Client, LocalCluster
+
     cluster = None
     try:
         if local:

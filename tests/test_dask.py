@@ -101,6 +101,19 @@ def test_dask_local_workers_get_the_clients_gl_backend_and_cache_switch(monkeypa
                                    "OPENBLAS_NUM_THREADS": "1"}]
 
 
+def test_dask_local_workers_are_forks_of_a_fork_server_started_with_sigint_ignored():
+    """studies.executors.start_forkserver: each worker's parent is the fork server (with
+    "spawn" it would be this process, where the nannies run), and Ctrl-C is left to the
+    client."""
+    import multiprocessing.forkserver
+    import signal
+
+    with executor_or_local("dask-local:2", 2) as pool:
+        got = pool._client.run(lambda: (os.getppid(), signal.getsignal(signal.SIGINT) is signal.SIG_IGN))
+        server = multiprocessing.forkserver._forkserver._forkserver_pid
+    assert server is not None and list(got.values()) == [(server, True)] * 2
+
+
 def test_the_study_command_runs_on_a_dask_local_cluster(tmp_path):
     done = subprocess.run([sys.executable, "-m", "tauhil", "study", "fps", "--executor", "dask-local:2", "--out",
                            str(tmp_path), "--quiet"], capture_output=True, text=True, timeout=300)
