@@ -4,7 +4,10 @@ Each case is a seeded constant-velocity flight under a ceiling, rendered by
 ``reference.scene``, and the estimator settings to run on its frames.  A case may tilt
 the camera (``tilt_deg`` from the vertical, toward ``tilt_azimuth_deg``) and turn it at a
 constant body rate; with ``imu = true`` the estimator is given the IMU's gyro and
-ceiling normal for each pair (reference.imu), which the case stores as inputs.
+ceiling normal for each pair (reference.imu), which the case stores as inputs.  A case
+may expose each row for ``exposure_s`` (motion blur) and read its rows ``row_time_s``
+apart (a rolling shutter), rendered by reference.exposure; frame k is stamped k/fps,
+the middle of its middle row's exposure, and its truth is taken there.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import numpy as np
 
 from reference import (CheckerPattern, ConstantRates, Scene, SinePattern, UniformPattern, flight, imu_between, tilted,
                        truth_of)
+from reference.exposure import exposed_frame
 from reference.estimator import SCHEMES
 
 CASES_FORMAT_VERSION = 1
@@ -44,6 +48,8 @@ class GoldenCase:
     tilt_deg: float = 0.0
     tilt_azimuth_deg: float = 0.0
     body_rate_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    exposure_s: float = 0.0  # each row's exposure [s]: 0 is an instant
+    row_time_s: float = 0.0  # from one row's exposure to the next one's [s]: 0 is a global shutter
     scheme: str = "thesis"
     stride: int = 1
     refine: int = 0
@@ -57,6 +63,15 @@ class GoldenCase:
             raise ValueError(f"case {self.name}: unknown scheme {self.scheme!r}; expected one of {', '.join(SCHEMES)}")
         if self.n_frames < 2:
             raise ValueError(f"case {self.name}: n_frames must be at least 2, got {self.n_frames}")
+        for key in ("exposure_s", "row_time_s"):
+            value = getattr(self, key)
+            if not (math.isfinite(value) and 0.0 <= value < self.dt_s):
+                raise ValueError(f"case {self.name}: {key} must be in [0, 1/fps), got {value!r}")
+
+    @property
+    def exposed(self) -> bool:
+        """Whether the frames take time: an exposure, or a rolling shutter."""
+        return self.exposure_s > 0 or self.row_time_s > 0
 
     @property
     def dt_s(self) -> float:
@@ -79,8 +94,16 @@ class GoldenCase:
                              tuple(map(tuple, attitude)), self.body_rate_rad_s)
 
     def render(self):
-        """The case's frames and truths: list of (t_s, uint8 frame, Truth)."""
-        return list(flight(self.scene(), self.motion(), self.fps, self.seed, n_frames=self.n_frames, min_depth_m=0.0))
+        """The case's frames and truths: list of (t_s, uint8 frame, Truth).  Exposed frames
+        draw their noise from one generator seeded with the case's seed, frame after frame,
+        as reference.scene.flight does."""
+        scene, motion = self.scene(), self.motion()
+        if not self.exposed:
+            return list(flight(scene, motion, self.fps, self.seed, n_frames=self.n_frames, min_depth_m=0.0))
+        rng = np.random.default_rng(self.seed)
+        times = [k / self.fps for k in range(self.n_frames)]
+        return [(t, exposed_frame(scene, motion, t, self.exposure_s, self.row_time_s, rng),
+                 truth_of(motion, t, scene.ceiling_m)) for t in times]
 
     def imu_inputs(self, t_s: np.ndarray) -> dict[str, np.ndarray]:
         """What FRAME carries for each frame, float32 as the protocol sends it: the gyro
@@ -100,6 +123,9 @@ class GoldenCase:
         scene = {k: v for k, v in asdict(self).items() if k not in estimator}
         if not (self.tilt_deg or self.body_rate_rad_s != (0.0, 0.0, 0.0)):  # as recorded before cameras turned
             for key in ("tilt_deg", "tilt_azimuth_deg", "body_rate_rad_s"):
+                scene.pop(key)
+        if not self.exposed:  # as recorded before frames took time
+            for key in ("exposure_s", "row_time_s"):
                 scene.pop(key)
         return scene
 

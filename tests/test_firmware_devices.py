@@ -67,7 +67,7 @@ def test_golden_check_passes_through_tauhil_emulate_firmware_c():
     finally:
         emulate.stop()
     assert done.returncode == 0, done.stdout + done.stderr
-    assert "all 19 cases passed" in done.stdout and "skipped" not in done.stdout
+    assert "all 22 cases passed" in done.stdout and "skipped" not in done.stdout
 
 
 @pytest.mark.parametrize("faults", [Faults(drop=0.05, corrupt=0.01, seed=2), Faults(disconnect_after=12)],
@@ -173,7 +173,7 @@ def test_golden_check_passes_over_a_pty_through_tauhil_emulate_firmware_c():
     finally:
         emulate.stop()
     assert done.returncode == 0, done.stdout + done.stderr
-    assert "all 19 cases passed" in done.stdout and "skipped" not in done.stdout
+    assert "all 22 cases passed" in done.stdout and "skipped" not in done.stdout
     assert name == b"tauhil-host"  # the C firmware answered, not the Python emulator
 
 

@@ -43,7 +43,7 @@ def flip_last_byte(path: Path) -> None:
 def test_committed_golden_files_pass():
     result = tauhil("golden", "check")
     assert result.returncode == 0, result.stdout + result.stderr
-    assert "all 19 cases passed against reference" in result.stdout
+    assert "all 22 cases passed against reference" in result.stdout
 
 
 def test_changed_expected_byte_fails_naming_case_and_array(golden_copy):
@@ -53,7 +53,7 @@ def test_changed_expected_byte_fails_naming_case_and_array(golden_copy):
     assert "FAIL lateral" in result.stdout
     assert "theta: 1 of 15 elements differ" in result.stdout
     assert "tauhil golden generate --case lateral --force" in result.stdout
-    assert "1 of 19 cases failed" in result.stdout
+    assert "1 of 22 cases failed" in result.stdout
 
 
 def test_changed_input_frame_is_reported_by_file(golden_copy):
@@ -125,6 +125,16 @@ def test_case_list_covers_what_devices_must_match():
     assert not np.load(GOLDEN / "data" / "constant" / "valid.npy").any()
     max_contrast = np.load(GOLDEN / "data" / "max_contrast" / "frames.npy")
     assert set(np.unique(max_contrast)) == {0, 255}
+    exposed = [(c.exposure_s > 0, c.row_time_s > 0, c.refine > 0) for c in cases.values() if c.exposed]
+    assert {(True, False, False), (False, True, False), (True, True, True)} <= set(exposed)
+
+
+def test_the_refined_estimator_reads_the_hm01b0s_blurred_rolling_frames_within_a_millisecond():
+    """Analytic truth against the reference's estimates on frames exposed for 4 ms and read
+    row by row over 10 ms: the refinement passes reach the truth at the frames' stamps."""
+    case = GOLDEN / "data" / "hm01b0_refine"
+    tau, truth = np.load(case / "tau_s.npy"), np.load(case / "truth_tau_s.npy")
+    assert np.max(np.abs(tau - truth)) <= 1e-3
 
 
 def test_golden_set_fits_the_size_budget():
