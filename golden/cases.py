@@ -22,8 +22,8 @@ import numpy as np
 
 from reference import (CheckerPattern, ConstantRates, Scene, SinePattern, UniformPattern, flight, imu_between, tilted,
                        truth_of)
-from reference.exposure import exposed_frame
 from reference.estimator import SCHEMES
+from reference.exposure import exposed_frame
 
 CASES_FORMAT_VERSION = 1
 PATTERNS = ("sine", "checker", "uniform")
