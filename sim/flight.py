@@ -60,7 +60,8 @@ callable that returns it.  Given a callable, the flight steps ahead to the next 
 while the tau is computed elsewhere (a device, say), then calls it; if that tau fires the
 trigger with a flip due before where the flight got to, it steps again from the saved
 state.  The flight is the same either way.  ``imu`` (sim.imu.ImuReading) is what the
-device is given beside the frame (FRAME's IMU fields)."""
+device is given beside the frame (FRAME's IMU fields), or None in a flight flown with
+``imu_readings=False``."""
 
 
 def truth_tau(frame: np.ndarray, t_s: float, truth: Truth, imu: ImuReading | None = None) -> float:
@@ -87,13 +88,13 @@ class FrameLoop:
     """The frames of one flight and the trigger they drive (fly's loop, one frame a call)."""
 
     def __init__(self, config: FlightConfig, flight: Flight, camera, tau_source, on_frame, viewer,
-                 on_sample=None) -> None:
+                 on_sample=None, imu_readings: bool = True) -> None:
         self.config, self.flight, self.tau_source, self.on_frame, self.viewer = config, flight, tau_source, on_frame, \
             viewer
         self.on_sample = on_sample
         self.exposure = Exposure(camera, config.sensor, flight.clock, flight.recorder, config.seed) \
             if camera is not None else None
-        self.imu = ImuSimulator(config.imu, config.seed)
+        self.imu = ImuSimulator(config.imu, config.seed) if imu_readings else None
         self.latency_rng = np.random.default_rng([config.seed, LATENCY_STREAM])
         self.sensor_lag_s = config.sensor.lag_s(config.camera.height)
         self.previous = None  # (t, R) of the last frame, for the gyro
@@ -108,7 +109,7 @@ class FrameLoop:
         truth, t_s = capture.truth, capture.t_s
         frame = self.exposure.frame(capture.step, flight.data, image_motion_px_s(truth, config.camera)) \
             if self.exposure is not None else None
-        imu = self.imu.reading(self.previous, (t_s, capture.world_from_camera))
+        imu = self.imu.reading(self.previous, (t_s, capture.world_from_camera)) if self.imu is not None else None
         self.previous = (t_s, capture.world_from_camera)
         result.trajectory.append(capture.pose)
         if self.on_sample is not None:
@@ -174,7 +175,7 @@ def fly(config: FlightConfig, tau_source: TauSource = truth_tau,
         should_stop: Callable[[], bool] | None = None, view: bool = False, render: bool = True,
         on_ready: Callable[[], None] | None = None, cache=None,
         on_sample: Callable[[float, tuple], None] | None = None,
-        on_frames_end: Callable[[], None] | None = None) -> FlightResult:
+        on_frames_end: Callable[[], None] | None = None, imu_readings: bool = True) -> FlightResult:
     """Fly once; ``on_frame`` sees every frame as it is taken; ``view`` opens MuJoCo's
     passive viewer (it needs a display) and shows each frame's state.  With
     ``render=False`` no image is made (tau_source gets None): for a ground-truth trigger.
@@ -185,7 +186,9 @@ def fly(config: FlightConfig, tau_source: TauSource = truth_tau,
     through the whole flight: at each frame's capture, before ``tau_source`` is asked, and
     after the last frame (the flip and the perch) every ``steps_per_frame`` steps.
     ``on_frames_end()`` is called once the frames end (the trigger, contact or a stop),
-    before the flip and the perch are simulated."""
+    before the flip and the perch are simulated.  ``imu_readings=False`` makes no IMU
+    readings (``tau_source`` and the records get None), for a tau that does not use them:
+    the IMU draws from a random stream of its own (sim.imu), so the flight is the same."""
     scene = cache.scene(config.pattern, config.ceiling_m, config.camera, config.physics.gear) \
         if cache is not None else None
     flight = Flight(config, scene.fresh_model() if scene is not None else None)
@@ -199,7 +202,7 @@ def fly(config: FlightConfig, tau_source: TauSource = truth_tau,
     with camera_for(config, model, rng, scene, render) as camera:
         if on_ready is not None:
             on_ready()
-        loop = FrameLoop(config, flight, camera, tau_source, on_frame, viewer, on_sample)
+        loop = FrameLoop(config, flight, camera, tau_source, on_frame, viewer, on_sample, imu_readings)
         flight.advance_to(flight.clock.assembly_step(0))
         stopped = False
         while not flight.ended and not flight.decided:

@@ -127,6 +127,13 @@ def tau_function(spec: RolloutSpec):
     return from_host, (lambda: None)
 
 
+def uses_imu(spec: RolloutSpec) -> bool:
+    """Whether the rollout's tau reads the IMU: a device is sent it with every frame; an
+    estimator on the host reads it only to correct for it.  Without it the flight makes no
+    readings (about 0.1 ms a frame), and flies the same."""
+    return spec.via_device or (spec.tau_source != "truth" and spec.imu == "corrected")
+
+
 def rollout(spec: RolloutSpec) -> dict:
     """Fly the policy once; returns the spec, what its start drew, the outcome and the reward."""
     from sim.cache import cache_if_enabled  # here, so that the command line's parser need not load MuJoCo
@@ -135,7 +142,8 @@ def rollout(spec: RolloutSpec) -> dict:
     config = flight_config(spec)
     tau, close = tau_function(spec)
     try:
-        result = fly(config, tau, render=spec.tau_source != "truth", cache=cache_if_enabled())
+        result = fly(config, tau, render=spec.tau_source != "truth", cache=cache_if_enabled(),
+                     imu_readings=uses_imu(spec))
     finally:
         close()
     outcome = result.outcome

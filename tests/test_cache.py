@@ -139,6 +139,28 @@ def test_a_rollout_is_the_same_with_the_cache_on_or_off(monkeypatch):
     assert uncached[0] == uncached[1] == cached[0] == cached[1]
 
 
+@pytest.mark.parametrize("tau_source", ["truth", "refine3"])
+def test_a_rollout_that_does_not_read_the_imu_flies_as_one_that_does(monkeypatch, tau_source):
+    """studies.rollout.uses_imu: a host estimator that ignores the IMU, or ground truth,
+    flies without readings, and the flight is the same (the IMU has its own random stream)."""
+    import math
+
+    import sim.flight
+    from studies import rollout as rollouts
+
+    spec = rollouts.RolloutSpec(0.25, 5.4, fps=50, tau_source=tau_source, seed=12, imu="ignored")
+    assert not rollouts.uses_imu(spec) and rollouts.uses_imu(rollouts.RolloutSpec(0.25, 5.4, tau_source="refine3"))
+    readings = []
+    fly = sim.flight.fly
+    monkeypatch.setattr(sim.flight, "fly", lambda *a, **k: readings.append(k["imu_readings"]) or fly(*a, **k))
+    without = rollouts.rollout(spec)
+    monkeypatch.setattr(rollouts, "uses_imu", lambda _: True)
+    with_imu = rollouts.rollout(spec)
+    assert readings == [False, True]
+    same = lambda a, b: a == b or (isinstance(a, float) and math.isnan(a) and math.isnan(b))  # noqa: E731
+    assert without.keys() == with_imu.keys() and all(same(without[k], with_imu[k]) for k in without)
+
+
 def test_a_study_opens_one_pool_whose_workers_keep_their_scenes(tmp_path, monkeypatch):
     from concurrent.futures import ThreadPoolExecutor
 
