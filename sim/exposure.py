@@ -122,10 +122,10 @@ class Recorder:
             self.next_step = self.clock.capture_step(self.clock.frames_after(step))
         else:
             self.next_step = self.clock.next_event(step)
-        if self.clock.is_node(step) and self.frames_on:
-            self.poses[step] = data.qpos[:7].copy()
-            if step % 64 == 0:
-                self.prune(step)
+            if self.clock.is_node(step):
+                self.poses[step] = data.qpos[:7].copy()
+                if step % 64 == 0:
+                    self.prune(step)
         if self.clock.is_capture(step):
             # mj_step leaves positions and velocities as they were before its integration:
             # bring them to data.time, or truth lags the clock by one step.  It changes no
