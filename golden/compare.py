@@ -61,9 +61,9 @@ on the golden cases and to 5.1e-4 at the slowest motions tried (0.2 px per frame
 image edge), where the weights' rounding weighs most."""
 DEVICE_IMU_RTOL = 1e-3
 """With the IMU the device also rounds the tilt weights (Q2.14), the rotational shift
-(Q16.16) and, refining, the homography's source points (float32 to Q16.16): θ agrees
-with the reference to 8e-5 on tilted, turning frames at 25-100 FPS (5e-5 for the single
-pass)."""
+(Q16.16) and, refining, the homography (float32, then fixed point) and its source
+points (Q16.16): θ agrees with the reference to 8e-5 on tilted, turning frames at 25-100
+FPS (5e-5 for the single pass)."""
 WARP_WEIGHT_STEP_PX = 1.0 / 256.0  # the floor's unit, kept from the Q0.8 weights (Q0.12 weights step 1/4096 px)
 
 

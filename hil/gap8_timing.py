@@ -30,11 +30,16 @@ with these assumptions:
   use ``mulhu``: 1.5 cycles per instruction (``serial_cpi``, an assumption).
 * **The IMU path** (CONFIG flags 2 and 3 with FRAME's fields): the plain first pass (for
   SUMS), then the de-rotated single pass, an integer pass charged as the others; or
-  ``passes`` + 1 homography passes, whose every pixel's source is float32 arithmetic
-  (about 2,300 instructions a pixel, the rest the 36-tap warp and int64 sums): charged at
-  ``serial_cpi`` over the cores, without the Xpulp saving.  A homography pass reads prev
-  from L2 wherever its rows go (firmware/gap8/cluster.c cannot band them); the model
-  charges it the DMA of a refine pass, which errs on the fast side.
+  ``passes`` + 1 homography passes, integer passes too (each pixel's source from the
+  pass's fixed-point homography: a reciprocal by one ``divu`` and a Newton step, then the
+  36-tap warp and the int64 sums of the weighted features), charged at ``imu_cpi`` over
+  the cores, without the Xpulp saving: their per-pixel code at stride 1 holds 27
+  ``mulh``/``mulhu`` (16 for the source, 9 for the sums, 2 for the weight) and one
+  ``divu``, which takes up to 35 cycles on the CV32E40P ("Pipeline Details"), per about
+  950 instructions: (27 · 4 + 34) / 950 = 0.15 cycles more per instruction.  A
+  homography pass reads prev from L2 wherever its rows go (firmware/gap8/cluster.c
+  cannot band them); the model charges it the DMA of a refine pass, which errs on the
+  fast side.
 * **DMA.**  Each pass brings its rows into L1 in bands: both frames and two halo rows per
   band of 8 rows, 2.25 frame sizes per pass, at 1 byte per cycle, not overlapped with the
   compute (``dma_cycles_per_byte``: an assumption; the cluster code waits for each band).
@@ -50,32 +55,32 @@ from dataclasses import dataclass
 RV32_COUNTS = {
     "frame_px": (160, 160),
     "per_sample": {  # instructions per sample, by scheme, stride and pass
-        ("centered", 1): {"first": 94.27, "refine": 539.562},
-        ("centered", 2): {"first": 113.256, "refine": 1439.106},
-        ("centered", 4): {"first": 117.531, "refine": 2917.435},
-        ("centered", 8): {"first": 126.575, "refine": 3051.325},
-        ("centered", 16): {"first": 146.2, "refine": 3168.02},
-        ("centered", 32): {"first": 191.6, "refine": 3417.68},
-        ("thesis", 1): {"first": 84.137, "refine": 512.27},
-        ("thesis", 2): {"first": 97.167, "refine": 527.455},
-        ("thesis", 4): {"first": 101.356, "refine": 528.164},
-        ("thesis", 8): {"first": 110.222, "refine": 564.237},
-        ("thesis", 16): {"first": 129.49, "refine": 607.77},
-        ("thesis", 32): {"first": 174.16, "refine": 710.92},
+        ("centered", 1): {"first": 94.27, "refine": 473.739},
+        ("centered", 2): {"first": 113.256, "refine": 1179.116},
+        ("centered", 4): {"first": 117.531, "refine": 2347.06},
+        ("centered", 8): {"first": 126.575, "refine": 2466.325},
+        ("centered", 16): {"first": 146.2, "refine": 2583.02},
+        ("centered", 32): {"first": 191.6, "refine": 2832.68},
+        ("thesis", 1): {"first": 84.137, "refine": 448.093},
+        ("thesis", 2): {"first": 97.167, "refine": 463.277},
+        ("thesis", 4): {"first": 101.356, "refine": 464.789},
+        ("thesis", 8): {"first": 110.222, "refine": 499.238},
+        ("thesis", 16): {"first": 129.49, "refine": 542.77},
+        ("thesis", 32): {"first": 174.16, "refine": 645.92},
     },
     "serial": {  # per frame outside the passes (solves, set-up), each pass run, taps/index
         "thesis": {"base": 10503.5, "per_refine": 10649.2, "taps_per_index": 718.4},
         "centered": {"base": 10531.0, "per_refine": 11819.0, "taps_per_index": 718.1},
     },
     "imu_per_sample": {  # the IMU path: its single pass (stride 1), a homography pass
-        ("centered", 1): {"single": 345.383, "homography": 3253.232},
-        ("centered", 4): {"homography": 24952.732},
-        ("thesis", 1): {"single": 335.168, "homography": 3238.941},
-        ("thesis", 4): {"homography": 21498.253},
+        ("centered", 1): {"single": 345.339, "homography": 957.582},
+        ("centered", 4): {"homography": 5083.192},
+        ("thesis", 1): {"single": 335.111, "homography": 951.549},
+        ("thesis", 4): {"homography": 3008.452},
     },
     "imu_serial": {  # per frame outside its passes, and each homography pass beyond one
-        "thesis": {"base": 154382.5, "per_pass": 15133.3},
-        "centered": {"base": 180339.0, "per_pass": 16203.6},
+        "thesis": {"base": 47691.5, "per_pass": 25990.4},
+        "centered": {"base": 73649.0, "per_pass": 27674.4},
     },
     "solve": 7839,
 }
@@ -96,6 +101,7 @@ class Gap8Model:
     mulh_extra_cycles: int = 4
     xpulp_saved_per_sample: float = 12.0
     serial_cpi: float = 1.5
+    imu_cpi: float = 1.15
     dma_frames_per_pass: float = 2.25
     dma_cycles_per_byte: float = 1.0
     counts: dict | None = None
@@ -119,7 +125,7 @@ class Gap8Model:
 
         passes: the refinement passes run (KernelResult.passes; None: ``refine``, the most
         the configuration allows); imu: whether the IMU path ran (CONFIG flags 2, 3 and
-        FRAME's fields), whose homography passes are soft float: ``serial_cpi`` on every core."""
+        FRAME's fields), whose homography passes run at ``imu_cpi`` on every core."""
         counts = self.counts or RV32_COUNTS
         run = refine if passes is None else passes
         first = self.integer_pass(self.per_sample(scheme, stride)["first"], n_samples)
@@ -127,7 +133,7 @@ class Gap8Model:
             imu_table = self.per_sample(scheme, stride, "imu_per_sample", IMU_STRIDES)
             imu_serial = counts["imu_serial"].get(scheme, counts["imu_serial"]["thesis"])
             if refine:
-                homography = (imu_table["homography"] * n_samples * self.serial_cpi
+                homography = (imu_table["homography"] * n_samples * self.imu_cpi
                               / (self.cores * self.parallel_efficiency))
                 work = first + (run + 1) * homography
                 serial_instructions = imu_serial["base"] + imu_serial["per_pass"] * run

@@ -33,9 +33,15 @@ Per sample, in integers:
 * The nine sums of a'' = [gxw, gyw, G2w] with dI, in int64: Σ G2w² <= 2.64e6² · 103,684
   = 7.2e17.
 
-Refinement: per pass, each sample's source in prev (reference.imu's homography) in
-float32, P0 = R (x̄ + dt w vx, ȳ + dt w vy, 1 + dt w vz), then x0 = f P0x / P0z, rounded
-to Q16.16; the six-by-six quintic taps of hil.kernel_warp at that point (Q0.12 weights
+Refinement: per pass, on the fabric controller, reference.imu's homography as one
+matrix, P0 = G P1 with G = R (I + dt v mᵀ), m = n / n_z, in float32, and from it nine
+fixed-point coefficients (homography_q): at doubled coordinates, P0z in Q40 and f P0x,
+f P0y in Q32 px, each affine in (X2, Y2).  Per pixel, in integers: the three affine sums
+(int64), a reciprocal of P0z (reciprocal_q: the top 32 bits m, a 16-bit seed from one
+32-bit division, one Newton step, within 2^-29 of 2^63/m), and x0 = f P0x / P0z in
+Q16.16 from a 96-bit product (offset_q16), within two Q16.16 steps of the float64
+projection of the same G (no soft float on the cluster's cores, which have no FPU;
+tests/test_kernel.py); then the six-by-six quintic taps of hil.kernel_warp at that point (Q0.12 weights
 along each axis; the sum along a row of taps <= 1,044,480, int32; along the column of
 rows <= 4,278,190,080, uint32; rounded to Q8.8).  The residual's nine sums are those of
 the single pass with dI = smoothed curr - warped prev (Q8), and the update, the stopping
@@ -199,24 +205,96 @@ def derotated_d_q8(kernel, gx, gy, d_grey: np.ndarray, imu: Imu) -> np.ndarray:
     return (d_grey.astype(np.int64) << 8) + shift
 
 
-def source_q16(imu: Imu, v: np.ndarray, rows: np.ndarray, cols: np.ndarray, width: int, height: int):
-    """Q16.16 source coordinates in prev (rows, cols) of pixels (rows, cols) of curr, float32 arithmetic.
-    Returns (source rows, source cols, in front) where ``in front`` is False where P0z <= 0."""
-    f, dt = imu.f, imu.dt
-    xn = (cols.astype(np.float32) - F32((width - 1) / 2)) / f
-    yn = (rows.astype(np.float32) - F32((height - 1) / 2)) / f
-    n = imu.normal
-    w = F32(1) + (n[0] * xn + n[1] * yn) / n[2]
-    ray = (xn + dt * w * v[0], yn + dt * w * v[1], F32(1) + dt * w * v[2])
-    r = imu.rotation
-    p0 = [r[i, 0] * ray[0] + r[i, 1] * ray[1] + r[i, 2] * ray[2] for i in range(3)]
-    front = p0[2] > 0
-    safe = np.where(front, p0[2], F32(1))
-    src_col = f * p0[0] / safe + F32((width - 1) / 2)
-    src_row = f * p0[1] / safe + F32((height - 1) / 2)
-    limit = F32(2 ** 14)  # far outside any frame, and inside int32 once in Q16.16
-    to_q16 = [np.round(np.clip(c, -limit, limit) * F32(Q16)).astype(np.int64) for c in (src_row, src_col)]
-    return to_q16[0], to_q16[1], front
+HOMOGRAPHY_LINEAR_LIMIT = 1 << 50
+"""|a coefficient of X2 or Y2| in a pass's fixed-point homography: with |X2|, |Y2| < 2^10
+the per-pixel sums stay inside int64."""
+HOMOGRAPHY_CONSTANT_LIMIT = 1 << 52
+"""|the constant term| of each of the homography's three rows."""
+DEN_MIN_Q40 = 1 << 32
+"""The smallest P0z (Q40, 2^-8) whose source counts: below it the point lies behind the
+camera or so far out that no frame holds its source."""
+
+
+def homography_q(imu: Imu, v: np.ndarray):
+    """The pass's homography in fixed point, or None when a coefficient leaves its limit.
+
+    P0 = G P1 with G = R (I + dt v mᵀ), m = n / n_z (module docstring), G in float32.  At
+    doubled coordinates (X2, Y2) of curr, with f P0 in pixels:
+
+        den = G20 X2/(2f) + G21 Y2/(2f) + G22                  [Q40],
+        col = G00 X2/2 + G01 Y2/2 + f G02,  row likewise       [Q32 px],
+
+    each coefficient rounded (half to even) from its float64 value.  Returns
+    ((den coefficients), (col coefficients), (row coefficients)), int."""
+    n, r, f = imu.normal, imu.rotation, imu.f
+    m = (n[0] / n[2], n[1] / n[2], F32(1))
+    ru = rotate_f32(r, imu.dt * v)
+    g = [[float(r[i, j] + ru[i] * m[j]) for j in range(3)] for i in range(3)]
+    if not all(math.isfinite(x) for row in g for x in row):
+        return None
+    f = float(f)
+    den = (round(2 ** 39 * g[2][0] / f), round(2 ** 39 * g[2][1] / f), round(2 ** 40 * g[2][2]))
+    col = (round(2 ** 31 * g[0][0]), round(2 ** 31 * g[0][1]), round(2 ** 32 * f * g[0][2]))
+    row = (round(2 ** 31 * g[1][0]), round(2 ** 31 * g[1][1]), round(2 ** 32 * f * g[1][2]))
+    for c in (den, col, row):
+        if max(abs(c[0]), abs(c[1])) >= HOMOGRAPHY_LINEAR_LIMIT or abs(c[2]) >= HOMOGRAPHY_CONSTANT_LIMIT:
+            return None
+    return den, col, row
+
+
+def leading_zeros(x: np.ndarray) -> np.ndarray:
+    """The leading zero bits of each uint64 of x (x > 0), by halving steps."""
+    x = x.astype(np.uint64)
+    count = np.zeros(x.shape, dtype=np.int64)
+    for bits in (32, 16, 8, 4, 2, 1):
+        small = x < (np.uint64(1) << np.uint64(64 - bits))
+        count += np.where(small, bits, 0)
+        x = np.where(small, x << np.uint64(bits), x)
+    return count
+
+
+def reciprocal_q(den: np.ndarray):
+    """(y, k) with y ≈ 2^63 / m (uint64 < 2^32) and k = 71 - s, where s is den's leading
+    zeros and m = (den << s) >> 32 in [2^31, 2^32) its top 32 bits, for den in
+    [2^32, 2^63): a seed of 16 bits by one 32-bit division, r0 = (2^32 - 1) // (m >> 16),
+    y0 = r0 << 15 within 2^-15 of 2^63/m, then one Newton step,
+    y = y0 + ((y0 >> 8) · (e >> 17)) >> 38 with e = 2^63 - m y0 (|e| <= 2^48): within
+    about 2^-29 of 2^63/m, and below it."""
+    den = den.astype(np.uint64)
+    s = leading_zeros(den)
+    m = (den << s.astype(np.uint64)) >> np.uint64(32)
+    y0 = (np.uint64(0xFFFFFFFF) // (m >> np.uint64(16))) << np.uint64(15)
+    e = (np.uint64(1 << 63) - m * y0).view(np.int64)
+    y = y0.view(np.int64) + (((y0 >> np.uint64(8)).view(np.int64) * (e >> 17)) >> 38)
+    return np.minimum(y, (1 << 32) - 1).astype(np.uint64), 71 - s
+
+
+def offset_q16(coefficients, x2: np.ndarray, y2: np.ndarray, y: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """num / den in Q16.16 px, num = c0 X2 + c1 Y2 + c2 (Q32 px), from den's reciprocal
+    (reciprocal_q): |num| y / 2^k rounded half away from zero, the 96-bit product taken as
+    hi y + (lo y >> 32) over the 32-bit halves of |num|, clipped to 2^30 (2^14 px)."""
+    num = coefficients[0] * x2 + coefficients[1] * y2 + coefficients[2]
+    size = np.abs(num).astype(np.uint64)
+    top = (size >> np.uint64(32)) * y + (((size & np.uint64(0xFFFFFFFF)) * y) >> np.uint64(32))
+    k = k.astype(np.uint64)
+    t = (top + (np.uint64(1) << (k - np.uint64(33)))) >> (k - np.uint64(32))
+    t = np.minimum(t, np.uint64(1 << 30)).astype(np.int64)
+    return np.where(num < 0, -t, t)
+
+
+def source_q16(homography, rows: np.ndarray, cols: np.ndarray, width: int, height: int):
+    """Q16.16 source coordinates in prev (rows, cols) of pixels (rows, cols) of curr, from
+    a pass's homography (homography_q), in integers.  Returns (source rows, source cols,
+    in front) where ``in front`` is False where den < DEN_MIN_Q40."""
+    den_c, col_c, row_c = homography
+    x2 = 2 * cols.astype(np.int64) - (width - 1)
+    y2 = 2 * rows.astype(np.int64) - (height - 1)
+    den = den_c[0] * x2 + den_c[1] * y2 + den_c[2]
+    front = den >= DEN_MIN_Q40
+    y, k = reciprocal_q(np.where(front, den, 1 << 40))
+    src_col = ((width - 1) << 15) + offset_q16(col_c, x2, y2, y, k)
+    src_row = ((height - 1) << 15) + offset_q16(row_c, x2, y2, y, k)
+    return src_row, src_col, front
 
 
 def warp_points_q8(frame: np.ndarray, src_row_q16: np.ndarray, src_col_q16: np.ndarray) -> np.ndarray:
@@ -303,8 +381,11 @@ def homography_pass(kernel, prev, curr, imu: Imu, v, gradients, curr_smooth_q8, 
     """One pass on prev warped by the homography of v: (residual θ, valid).  A sample counts
     when it and the sources of its 3x3 neighbourhood lie in [2, size-3] on both axes."""
     config = kernel.config
+    homography = homography_q(imu, v)
+    if homography is None:
+        return np.full(3, np.nan, dtype=np.float32), False
     rows_all, cols_all = np.indices((config.height, config.width))
-    src_rows, src_cols, front = source_q16(imu, v, rows_all, cols_all, config.width, config.height)
+    src_rows, src_cols, front = source_q16(homography, rows_all, cols_all, config.width, config.height)
     inside = front & inside_q16(src_rows, config.height) & inside_q16(src_cols, config.width)
     ok = own.copy()
     for dr in (-1, 0, 1):

@@ -218,25 +218,6 @@ def test_the_specifications_fused_multiply_add_is_the_firmwares(a, b, c):
     assert bits(got) == bits(np.float32(firmware)), f"fma({a!r}, {b!r}, {c!r})"
 
 
-float32_bits = st.integers(0, 2**32 - 1).map(lambda word: np.uint32(word).view(np.float32))
-"""Any float32 by its bits: every exponent, subnormals, infinities and NaNs alike."""
-
-
-@given(st.one_of(float32_bits, finite_f32), st.one_of(float32_bits, finite_f32))
-@example(np.float32(1.0), np.float32(-1.0))  # an exact cancellation: +0
-@example(np.float32(1.0), np.float32(-0.99999994))  # cancellation down to one bit
-@example(np.float32(3e38), np.float32(3e38))  # overflow: the fallback
-@example(np.float32(1.2e-38), np.float32(-1.1e-38))  # a subnormal difference: the fallback
-@example(np.float32(1.0), np.float32(2.0**-25))  # exactly half an ulp below 1: ties to even
-def test_fast_multiply_add_and_divide_are_ieee(a, b):
-    # f32_fast.h's integer paths, which the homography pass uses on every platform.
-    with np.errstate(all="ignore"):
-        expected = (np.float32(a) * np.float32(b), np.float32(a) + np.float32(b), np.float32(a) / np.float32(b))
-    for name, value in zip(("mul", "add", "div"), expected):
-        got = np.float32(c_function(f"tauhil_{name}_f32", ctypes.c_float, [ctypes.c_float] * 2)(a, b))
-        assert bits(got) == bits(value) or (np.isnan(got) and np.isnan(value)), f"{name}({a!r}, {b!r})"
-
-
 @given(angles_rad)
 @example(np.float32(2.0**-30))  # the smallest angle the series is summed for
 @example(np.float32(2.0**-27))  # the smallest angle whose 1 - cos is not 0

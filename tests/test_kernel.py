@@ -231,3 +231,52 @@ def test_imu_integer_arithmetic_is_exact_at_the_largest_frame():
         assert [int(computed[k]) for k in names.values()] == [exact[4 * i + j] for i, j in names]
         assert np.abs(terms[0]).max() < 4080 and np.abs(terms[2]).max() < 2_635_680
         assert np.abs(d).max() <= 4_243_200
+
+
+@given(st.integers(2**31, 2**32 - 1), st.integers(0, 31))
+def test_the_homography_reciprocal_is_within_2_to_the_minus_28_and_never_above(m, s):
+    # reciprocal_q's 16-bit seed and Newton step, against the exact 2^63 / m, for every
+    # normalisation a P0z in [2^32, 2^63) can need (s: its leading zeros).
+    from hil import kernel_imu
+
+    den = (m << 32) >> s if s else m << 31
+    y, k = kernel_imu.reciprocal_q(np.array([den], dtype=np.uint64))
+    top = (den << int(kernel_imu.leading_zeros(np.array([den], dtype=np.uint64))[0])) >> 32
+    exact = 2**63 / top
+    assert int(y[0]) <= exact and (exact - int(y[0])) / exact < 2.0**-28
+    assert int(k[0]) == 71 - (64 - den.bit_length())
+
+
+@given(st.sampled_from([(48, 48), (160, 160), (324, 244), (MAX_SIDE_PX, MAX_SIDE_PX)]), st.floats(60.0, 600.0),
+       st.tuples(*[st.floats(-8.0, 8.0)] * 3), st.floats(0.0, 0.6), st.floats(0.0, 2 * np.pi),
+       st.tuples(*[st.floats(-20.0, 20.0)] * 3), st.sampled_from([0.01, 0.02, 0.04]))
+def test_the_homography_source_in_integers_is_the_projection_to_two_q16_steps(size, f_px, gyro, tilt, azimuth,
+                                                                             velocity, dt_s):
+    # Every pixel's Q16.16 source from the pass's fixed-point homography, against the
+    # same float32 G projected in float64: f P0x / P0z + cx.
+    from hil import kernel_imu
+
+    width, height = size
+    f_px = float(np.float32(f_px))
+    kernel = Kernel(KernelConfig(f_px, width, height, 1, "thesis", 3, derotate=True, tilted_plane=True), native=False)
+    imu = kernel_imu.Imu(kernel, gyro, (np.sin(tilt) * np.cos(azimuth), np.sin(tilt) * np.sin(azimuth),
+                                        np.cos(tilt)), dt_s)
+    if not imu.ok:
+        return
+    v = np.float32(velocity)
+    homography = kernel_imu.homography_q(imu, v)
+    assert homography is not None
+    rows, cols = np.indices((height, width))
+    src_rows, src_cols, front = kernel_imu.source_q16(homography, rows, cols, width, height)
+    n, r = imu.normal.astype(np.float64), imu.rotation.astype(np.float64)
+    m = np.array([n[0] / n[2], n[1] / n[2], 1.0], dtype=np.float32)
+    u = (imu.dt * v).astype(np.float32)
+    g = (r + np.outer(kernel_imu.rotate_f32(imu.rotation, u), m)).astype(np.float32).astype(np.float64)
+    ray = np.stack([(cols - (width - 1) / 2) / f_px, (rows - (height - 1) / 2) / f_px, np.ones(rows.shape)])
+    p0 = np.einsum("ij,jab->iab", g, ray)
+    assert np.array_equal(front, p0[2] >= 2.0**-8)
+    near = front & (np.abs(p0[0] / p0[2]) * f_px < 2**13) & (np.abs(p0[1] / p0[2]) * f_px < 2**13)
+    exact_col = (f_px * p0[0] / p0[2] + (width - 1) / 2) * 2**16
+    exact_row = (f_px * p0[1] / p0[2] + (height - 1) / 2) * 2**16
+    assert np.abs(src_cols - exact_col)[near].max(initial=0) <= 2.0
+    assert np.abs(src_rows - exact_row)[near].max(initial=0) <= 2.0

@@ -138,7 +138,7 @@ tauhil_status tauhil_estimate(const tauhil_kernel *kernel, const uint8_t *prev, 
     pass.motion = 0;
     pass.warp = 0;
     pass.imu = 0;
-    pass.velocity = 0;
+    pass.homography = 0;
     result->passes = 0;
     status = runner(runner_context, &pass, result->sums);
     if (status != TAUHIL_OK)

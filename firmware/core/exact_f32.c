@@ -6,7 +6,6 @@
  */
 #include "exact_f32.h"
 
-#include "f32_fast.h"
 #include "interval.h"
 
 #define LOW_MASK(n) (((uint64_t)1 << (n)) - 1)
@@ -154,19 +153,4 @@ int64_t tauhil_round_f32(float x, int *fits)
         return 0; /* below one half */
     magnitude = p.e >= 0 ? (uint64_t)p.m << p.e : shift_round(p.m, -p.e);
     return p.negative ? -(int64_t)magnitude : (int64_t)magnitude;
-}
-
-float tauhil_mul_f32(float a, float b)
-{
-    return tauhil_mul_fast(a, b);
-}
-
-float tauhil_add_f32(float a, float b)
-{
-    return tauhil_add_fast(a, b);
-}
-
-float tauhil_div_f32(float a, float b)
-{
-    return tauhil_div_fast(a, b);
 }

@@ -27,9 +27,4 @@ float tauhil_one_minus_cos_f32(float x);
  * finite or |x| >= 2^63. */
 int64_t tauhil_round_f32(float x, int *fits);
 
-/* f32_fast.h's multiply, add and divide, as functions (for the tests). */
-float tauhil_mul_f32(float a, float b);
-float tauhil_add_f32(float a, float b);
-float tauhil_div_f32(float a, float b);
-
 #endif /* TAUHIL_EXACT_F32_H */

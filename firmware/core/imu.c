@@ -122,19 +122,48 @@ static int shift_constants(tauhil_imu *imu, const float turn[3], int width, int 
     return fits[0] && fits[1] && fits[2] && fits[3] && fits[4];
 }
 
-/* The per-column and per-row normalised coordinates of the homography's rays. */
-static void ray_tables(tauhil_imu *imu, int width, int height)
+/* How a homography coefficient scales its float32 value g: Python's round() of
+ * 2^k g, of 2^k g f or of 2^k g / f, each product or quotient one float64 operation
+ * (2^k g f is exact). */
+enum { PLAIN, TIMES_F, OVER_F };
+
+/* One coefficient of hil.kernel_imu.homography_q, and whether its magnitude is below limit. */
+static int coefficient(float g, int k, int how, float f, int64_t limit, int64_t *out)
 {
-    const float cx = (float)(width - 1) * 0.5f, cy = (float)(height - 1) * 0.5f;
-    int i;
-    for (i = 0; i < width; i++) {
-        imu->x_norm[i] = ((float)i - cx) / imu->f_px;
-        imu->nx_x_norm[i] = imu->normal[0] * imu->x_norm[i];
+    tauhil_f64 value = tauhil_f64_scaled(tauhil_f64_from_f32(g), k);
+    int fits;
+    if (how == TIMES_F)
+        value = tauhil_f64_mul(value, tauhil_f64_from_f32(f));
+    else if (how == OVER_F)
+        value = tauhil_f64_div(value, tauhil_f64_from_f32(f));
+    *out = tauhil_f64_round(value, g < 0.0f, &fits);
+    return fits && *out < limit && *out > -limit;
+}
+
+int tauhil_homography_of(const tauhil_imu *imu, const float v[3], tauhil_homography *h)
+{
+    const float *n = imu->normal, f = imu->f_px;
+    const float m[3] = {n[0] / n[2], n[1] / n[2], 1.0f};
+    const float u[3] = {imu->dt_s * v[0], imu->dt_s * v[1], imu->dt_s * v[2]};
+    const int64_t linear = TAUHIL_HOMOGRAPHY_LINEAR_LIMIT, constant = TAUHIL_HOMOGRAPHY_CONSTANT_LIMIT;
+    float ru[3], g[3][3];
+    int i, j;
+    tauhil_rotate_f32((const float(*)[3])imu->rotation, u, ru);
+    for (i = 0; i < 3; i++) {
+        for (j = 0; j < 3; j++)
+            g[i][j] = imu->rotation[i][j] + ru[i] * m[j];
+        if (!tauhil_finite3(g[i]))
+            return 0;
     }
-    for (i = 0; i < height; i++) {
-        imu->y_norm[i] = ((float)i - cy) / imu->f_px;
-        imu->ny_y_norm[i] = imu->normal[1] * imu->y_norm[i];
-    }
+    return coefficient(g[2][0], 39, OVER_F, f, linear, &h->den[0])
+           && coefficient(g[2][1], 39, OVER_F, f, linear, &h->den[1])
+           && coefficient(g[2][2], 40, PLAIN, f, constant, &h->den[2])
+           && coefficient(g[0][0], 31, PLAIN, f, linear, &h->col[0])
+           && coefficient(g[0][1], 31, PLAIN, f, linear, &h->col[1])
+           && coefficient(g[0][2], 32, TIMES_F, f, constant, &h->col[2])
+           && coefficient(g[1][0], 31, PLAIN, f, linear, &h->row[0])
+           && coefficient(g[1][1], 31, PLAIN, f, linear, &h->row[1])
+           && coefficient(g[1][2], 32, TIMES_F, f, constant, &h->row[2]);
 }
 
 void tauhil_imu_init(tauhil_imu *imu, const tauhil_kernel *kernel, const tauhil_interval *interval,
@@ -167,5 +196,4 @@ void tauhil_imu_init(tauhil_imu *imu, const tauhil_kernel *kernel, const tauhil_
         tauhil_rotate_f32((const float(*)[3])half, imu->normal, at_ref);
         imu->ok = tauhil_tilt_q30(at_ref, imu->f_px, &imu->p_ref_q30, &imu->q_ref_q30);
     }
-    ray_tables(imu, width, height);
 }

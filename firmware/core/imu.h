@@ -12,9 +12,12 @@
  * Per sample (imu_rows.c), in integers: w in Q2.14, gxw = (gx w_q + 2^13) >> 14,
  * G2w = X2 gxw + Y2 gyw; the single pass's dI_q8 = (dI << 8) + ((gx du + gy dv +
  * 2^(k-1)) >> k) with (du, dv) the Q16.16 rotational shift; a homography pass's source
- * in prev, in float32, P0 = R (x̄ + dt w vx, ȳ + dt w vy, 1 + dt w vz), x0 = f P0x / P0z,
- * rounded to Q16.16, and the six-by-six quintic warp there.  The nine sums are int64,
- * with NumPy's wrapping where a reading is absurd enough to leave the stated bounds.
+ * in prev, P0 = G (x̄, ȳ, 1) with G = R (I + dt v nᵀ/n_z), from the pass's fixed-point
+ * homography (tauhil_homography_of): P0z in Q40 and f P0x, f P0y in Q32 px, each
+ * affine in the pixel's doubled coordinates, x0 = f P0x / P0z in Q16.16 by a reciprocal
+ * of P0z (a 16-bit seed from one 32-bit division and a Newton step) and a 96-bit
+ * product, then the six-by-six quintic warp there.  The nine sums are int64, with
+ * NumPy's wrapping where a reading is absurd enough to leave the stated bounds.
  *
  * The estimate (imu_estimate.c): the single pass; or a pass on prev warped by the
  * rotation alone, then up to `refine` more, v updated in float32 each time, stopping
@@ -42,6 +45,17 @@ static inline int tauhil_finite3(const float v[3])
  * the reading is possible. */
 void tauhil_imu_init(tauhil_imu *imu, const tauhil_kernel *kernel, const tauhil_interval *interval,
                      const float gyro_rad_s[3], const float normal[3]);
+
+/* hil.kernel_imu's limits on a homography's coefficients (|X2|, |Y2| < 2^10 keeps each
+ * pixel's sums inside int64) and on the P0z whose source counts. */
+#define TAUHIL_HOMOGRAPHY_LINEAR_LIMIT ((int64_t)1 << 50)
+#define TAUHIL_HOMOGRAPHY_CONSTANT_LIMIT ((int64_t)1 << 52)
+#define TAUHIL_DEN_MIN_Q40 ((int64_t)1 << 32)
+
+/* The homography of a pass at velocity v [1/s] (hil.kernel_imu.homography_q): G in
+ * float32, each coefficient rounded from float64; returns 0 when one is not finite or
+ * leaves its limit, and the pass is then invalid. */
+int tauhil_homography_of(const tauhil_imu *imu, const float v[3], tauhil_homography *h);
 
 /* exp([ω]× dt) in float32 (hil.kernel_imu.rotation_f32). */
 void tauhil_rotation_f32(const float gyro_rad_s[3], float dt_s, float rotation[3][3]);

@@ -71,6 +71,7 @@ tauhil_status tauhil_imu_estimate(const tauhil_kernel *kernel, const uint8_t *pr
                                   tauhil_pass_runner runner, void *runner_context, tauhil_estimate_result *result)
 {
     tauhil_pass pass;
+    tauhil_homography homography;
     int64_t sums[TAUHIL_N_SUMS];
     float v[3] = {0.0f, 0.0f, 0.0f}, residual[3];
     int done;
@@ -81,7 +82,7 @@ tauhil_status tauhil_imu_estimate(const tauhil_kernel *kernel, const uint8_t *pr
     pass.motion = 0;
     pass.warp = 0;
     pass.imu = imu;
-    pass.velocity = 0;
+    pass.homography = 0;
     result->passes = 0;
     invalid(result);
     if (!imu->ok)
@@ -92,9 +93,11 @@ tauhil_status tauhil_imu_estimate(const tauhil_kernel *kernel, const uint8_t *pr
             result->valid = tauhil_solve_sums(sums, kernel->d, interval->q8_scale, result->theta);
         return status;
     }
-    pass.velocity = v;
+    pass.homography = &homography;
     for (done = 0; done <= kernel->config.refine; done++) { /* the rotation's pass, then `refine` more at most */
         float scale;
+        if (!tauhil_homography_of(imu, v, &homography))
+            return TAUHIL_OK;
         status = runner(runner_context, &pass, sums);
         if (status != TAUHIL_OK)
             return status;

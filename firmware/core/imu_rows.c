@@ -9,15 +9,10 @@
  * those of rows r-1, r and r+1, each computed once per band.
  */
 #include "band.h"
-#include "f32_fast.h"
 #include "imu.h"
 #include "warp.h"
 
 #define RING TAUHIL_RING
-#define COORD_LIMIT_BITS 0x46800000u /* 16384.0f: far outside any frame, and inside int32 once in Q16.16 */
-#define MUL tauhil_mul_fast
-#define ADD tauhil_add_fast
-#define DIV tauhil_div_fast
 
 typedef struct {
     uint64_t s[TAUHIL_N_SUMS];
@@ -98,40 +93,62 @@ static void single_row(tauhil_band *b, int r, wide_sums *acc)
 
 /* -- homography passes ------------------------------------------------------------- */
 
-/* np.round(np.clip(c, ±2^14) · 2^16) as int64, from the float's bits (soft float would
- * spend hundreds of instructions on the compares); NaN gives INT32_MIN, outside as
- * NumPy's INT64_MIN is. */
-static int32_t to_q16(float coord)
+/* y ≈ 2^63 / m, at or below it, with m the top 32 bits of den in [2^32, 2^63); returns
+ * k = 71 - s, s den's leading zeros (hil.kernel_imu.reciprocal_q). */
+static int reciprocal_q(uint64_t den, uint32_t *y)
 {
-    const uint32_t bits = tauhil_f32_bits(coord);
-    if ((bits & 0x7FFFFFFFu) > 0x7F800000u)
-        return INT32_MIN;
-    if ((bits & 0x7FFFFFFFu) > COORD_LIMIT_BITS)
-        return (bits >> 31) ? -(16384 * TAUHIL_Q16) : 16384 * TAUHIL_Q16;
-    return tauhil_q16_of(coord);
+    const int s = __builtin_clz((uint32_t)(den >> 32));
+    const uint32_t m = (uint32_t)((den << s) >> 32);
+    const uint64_t y0 = (uint64_t)(0xFFFFFFFFu / (m >> 16)) << 15;
+    const int64_t e = tauhil_as_int64(((uint64_t)1 << 63) - (uint64_t)m * y0);
+    const int64_t y1 = (int64_t)y0 + tauhil_floor_shift((int64_t)(y0 >> 8) * tauhil_floor_shift(e, 17), 38);
+    *y = y1 > (int64_t)UINT32_MAX ? UINT32_MAX : (uint32_t)y1;
+    return 71 - s;
 }
 
-/* Pixel (row, col) of curr's source in prev, Q16.16; returns whether it is inside.  Each
- * operation is hil.kernel_imu.source_q16's, in its order. */
-static int source_of(const tauhil_band *b, int row, int col, int32_t *row_q16, int32_t *col_q16)
+/* num = c0 X2 + c1 Y2 + c2 over den, Q16.16 px, from den's reciprocal: |num| y / 2^k
+ * rounded half away from zero, clipped to 2^30 (hil.kernel_imu.offset_q16). */
+static int32_t offset_q16(int64_t num, uint32_t y, int k)
 {
-    const tauhil_imu *imu = b->pass->imu;
+    const uint64_t size = num < 0 ? 0u - (uint64_t)num : (uint64_t)num;
+    const uint64_t top = (size >> 32) * y + (((size & 0xFFFFFFFFu) * y) >> 32);
+    uint64_t t = (top + ((uint64_t)1 << (k - 33))) >> (k - 32);
+    if (t > (uint64_t)1 << 30)
+        t = (uint64_t)1 << 30;
+    return num < 0 ? -(int32_t)t : (int32_t)t;
+}
+
+/* A ring row's share of the homography's three sums: c1 Y2 + c2 of den, col and row. */
+typedef struct {
+    int64_t den, col, row;
+} row_terms;
+
+static row_terms row_terms_of(const tauhil_homography *h, int row, int height)
+{
+    const int64_t y2 = 2 * row - (height - 1);
+    row_terms t;
+    t.den = h->den[1] * y2 + h->den[2];
+    t.col = h->col[1] * y2 + h->col[2];
+    t.row = h->row[1] * y2 + h->row[2];
+    return t;
+}
+
+/* Pixel col of a ring row: its source in prev, Q16.16; returns whether it is inside
+ * (hil.kernel_imu.source_q16: in integers from the pass's homography). */
+static int source_of(const tauhil_band *b, const row_terms *t, int col, int32_t *row_q16, int32_t *col_q16)
+{
+    const tauhil_homography *h = b->pass->homography;
     const tauhil_kernel_config *config = &b->pass->kernel->config;
-    const float *v = b->pass->velocity, *n = imu->normal;
-    const float (*r)[3] = (const float(*)[3])imu->rotation;
-    const float w = ADD(1.0f, DIV(ADD(imu->nx_x_norm[col], imu->ny_y_norm[row]), n[2]));
-    const float step = MUL(imu->dt_s, w);
-    const float x = ADD(imu->x_norm[col], MUL(step, v[0])), y = ADD(imu->y_norm[row], MUL(step, v[1]));
-    const float z = ADD(1.0f, MUL(step, v[2]));
-    const float px = ADD(ADD(MUL(r[0][0], x), MUL(r[0][1], y)), MUL(r[0][2], z));
-    const float py = ADD(ADD(MUL(r[1][0], x), MUL(r[1][1], y)), MUL(r[1][2], z));
-    const float pz = ADD(ADD(MUL(r[2][0], x), MUL(r[2][1], y)), MUL(r[2][2], z));
-    const uint32_t pz_bits = tauhil_f32_bits(pz);
-    const int front = pz_bits - 1u < 0x7F800000u; /* pz > 0: (0, +inf] */
-    const float safe = front ? pz : 1.0f;
-    *col_q16 = to_q16(ADD(DIV(MUL(imu->f_px, px), safe), (float)(config->width_px - 1) * 0.5f));
-    *row_q16 = to_q16(ADD(DIV(MUL(imu->f_px, py), safe), (float)(config->height_px - 1) * 0.5f));
-    return front && tauhil_inside_q16(*row_q16, config->height_px) && tauhil_inside_q16(*col_q16, config->width_px);
+    const int64_t x2 = 2 * col - (config->width_px - 1);
+    const int64_t den = h->den[0] * x2 + t->den;
+    uint32_t y;
+    int k;
+    if (den < TAUHIL_DEN_MIN_Q40)
+        return 0; /* behind the camera, or beyond any frame */
+    k = reciprocal_q((uint64_t)den, &y);
+    *col_q16 = (int32_t)(config->width_px - 1) * (1 << 15) + offset_q16(h->col[0] * x2 + t->col, y, k);
+    *row_q16 = (int32_t)(config->height_px - 1) * (1 << 15) + offset_q16(h->row[0] * x2 + t->row, y, k);
+    return tauhil_inside_q16(*row_q16, config->height_px) && tauhil_inside_q16(*col_q16, config->width_px);
 }
 
 static int lattice_row(const tauhil_axis *rows, int r)
@@ -140,11 +157,11 @@ static int lattice_row(const tauhil_axis *rows, int r)
 }
 
 /* One pixel of a ring row: inside, and the warp where a sample will read it. */
-static void ring_pixel(tauhil_band *b, int slot, int row, int col, int warp_here)
+static void ring_pixel(tauhil_band *b, int slot, const row_terms *t, int col, int warp_here)
 {
     const tauhil_kernel_config *config = &b->pass->kernel->config;
     int32_t row_q16, col_q16;
-    const int inside = source_of(b, row, col, &row_q16, &col_q16);
+    const int inside = source_of(b, t, col, &row_q16, &col_q16);
     uint16_t warped = 0;
     b->s.inside[slot][col] = (uint8_t)inside;
     if (inside && warp_here)
@@ -159,19 +176,21 @@ static int ring_slot(tauhil_band *b, int row)
     const tauhil_kernel *k = b->pass->kernel;
     const int slot = row % RING, centered = k->config.scheme == TAUHIL_SCHEME_CENTERED;
     const int samples_here = lattice_row(&k->rows, row);
+    row_terms t;
     int j, offset;
     if (b->ring_row[slot] == row)
         return slot;
+    t = row_terms_of(b->pass->homography, row, k->config.height_px);
     if (k->cols.step < 3) { /* the neighbourhoods cover the row: one run */
         const int first = k->cols.first - 1, last = k->cols.first + (k->cols.count - 1) * k->cols.step + 1;
         int c;
         for (c = first; c <= last; c++)
-            ring_pixel(b, slot, row, c, centered || (samples_here && (c - k->cols.first) % k->cols.step == 0
+            ring_pixel(b, slot, &t, c, centered || (samples_here && (c - k->cols.first) % k->cols.step == 0
                                                       && c > first && c < last));
     } else {
         for (j = 0; j < k->cols.count; j++)
             for (offset = -1; offset <= 1; offset++)
-                ring_pixel(b, slot, row, k->cols.first + j * k->cols.step + offset,
+                ring_pixel(b, slot, &t, k->cols.first + j * k->cols.step + offset,
                            centered || (samples_here && offset == 0));
     }
     b->ring_row[slot] = row;
@@ -214,7 +233,7 @@ void tauhil_imu_row_sums(tauhil_band *b, int r, int64_t sums[TAUHIL_N_SUMS])
     int k;
     for (k = 0; k < TAUHIL_N_SUMS; k++)
         acc.s[k] = 0;
-    if (b->pass->velocity)
+    if (b->pass->homography)
         homography_row(b, r, &acc);
     else
         single_row(b, r, &acc);

@@ -98,9 +98,14 @@ typedef struct {
     int64_t dx_q32, dy_q32;
     int64_t p_q30, q_q30;         /* the tilt weight of normal (refinement passes) */
     int64_t p_ref_q30, q_ref_q30; /* and of the normal at t_ref (the single pass) */
-    float x_norm[TAUHIL_MAX_SIDE_PX], nx_x_norm[TAUHIL_MAX_SIDE_PX]; /* per column: (c - cx)/f, n_x times it */
-    float y_norm[TAUHIL_MAX_SIDE_PX], ny_y_norm[TAUHIL_MAX_SIDE_PX]; /* per row: (r - cy)/f, n_y times it */
 } tauhil_imu;
+
+/* A homography pass's map from curr to prev, in fixed point (hil.kernel_imu.homography_q;
+ * imu.h): at curr's doubled coordinates (X2, Y2), P0z = den[0] X2 + den[1] Y2 + den[2]
+ * in Q40, and f P0x, f P0y likewise from col[] and row[] in Q32 px. */
+typedef struct {
+    int64_t den[3], col[3], row[3];
+} tauhil_homography;
 
 /* What an estimate keeps beside its passes: a refine pass's taps, or the IMU's constants. */
 typedef union {
@@ -113,15 +118,15 @@ typedef union {
  *   refine pass:      a motion and a warp, whose taps the runner fills (tauhil_warp_taps)
  *                     before any rows are summed: the taps cost hundreds of soft-float
  *                     instructions per index, so a parallel runner shares them out too;
- *   IMU single pass:  imu, no velocity: de-rotated dI and tilt-weighted gradients (Q8);
- *   homography pass:  imu and a velocity: prev warped point by point (imu_rows.c). */
+ *   IMU single pass:  imu, no homography: de-rotated dI and tilt-weighted gradients (Q8);
+ *   homography pass:  imu and a homography: prev warped point by point (imu_rows.c). */
 typedef struct {
     const tauhil_kernel *kernel;
     const uint8_t *prev, *curr;
     const tauhil_motion *motion;
     tauhil_warp *warp;
     const tauhil_imu *imu;
-    const float *velocity; /* v (3), [1/s] of depth */
+    const tauhil_homography *homography;
 } tauhil_pass;
 
 /* Rows [first_row, first_row + n_rows) of a frame, contiguous, each width_px bytes:

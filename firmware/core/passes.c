@@ -61,7 +61,7 @@ void tauhil_pass_spans(const tauhil_pass *pass, int i0, int i1, tauhil_span *pre
     const tauhil_axis rows = pass->kernel->rows;
     const int r_first = rows.first + i0 * rows.step, r_last = rows.first + (i1 - 1) * rows.step;
     const int centered = pass->kernel->config.scheme == TAUHIL_SCHEME_CENTERED;
-    const int height = pass->kernel->config.height_px, refining = pass->warp || (pass->imu && pass->velocity);
+    const int height = pass->kernel->config.height_px, refining = pass->warp || (pass->imu && pass->homography);
     /* A refine pass smooths curr over rows r-2..r+2, for the rows in [2, size-3] only. */
     curr_rows->first = refining ? (r_first - 2 < 0 ? 0 : r_first - 2) : r_first - 1;
     curr_rows->last = refining ? (r_last + 2 > height - 1 ? height - 1 : r_last + 2) : r_last + 1;

@@ -123,18 +123,31 @@ void tauhil_warp_row(const tauhil_warp *warp, const tauhil_rows_view *prev, int 
     }
 }
 
+/* tauhil_coordinate_taps of a coordinate in [2, size - 3] (tauhil_inside_q16), where
+ * the clamp does nothing: the floor, at most size - 4 (the last coordinate then takes
+ * the whole fraction), and the fraction's top 12 bits. */
+static int inside_taps(int32_t coord_q16, int size, uint16_t weights[TAUHIL_TAPS])
+{
+    int32_t lower = coord_q16 >> 16, u;
+    if (lower > size - 2 - REACH)
+        lower = size - 2 - REACH;
+    u = (coord_q16 - lower * Q16) >> 4;
+    tauhil_bspline_weights_q12((uint32_t)(u > Q12 ? Q12 : u), weights);
+    return lower - REACH;
+}
+
 uint16_t tauhil_warp_point(const tauhil_rows_view *frame, int width, int height, int32_t row_q16, int32_t col_q16)
 {
     uint16_t row_weight[TAUHIL_TAPS], col_weight[TAUHIL_TAPS];
-    const int top = tauhil_coordinate_taps(row_q16, height, row_weight);
-    const int left = tauhil_coordinate_taps(col_q16, width, col_weight);
+    const int top = inside_taps(row_q16, height, row_weight);
+    const uint8_t *p = frame->data + (size_t)(top - frame->first_row) * (size_t)width
+                       + inside_taps(col_q16, width, col_weight);
     uint32_t acc = 0;
     int k;
-    for (k = 0; k < TAUHIL_TAPS; k++) {
-        const int source = clamp_index(top + k, height);
-        const uint8_t *row = frame->data + (size_t)(source - frame->first_row) * (size_t)width;
-        acc += along_row(row, left, width, col_weight) * row_weight[k];
-    }
+    for (k = 0; k < TAUHIL_TAPS; k++, p += width)
+        acc += ((uint32_t)p[0] * col_weight[0] + (uint32_t)p[1] * col_weight[1] + (uint32_t)p[2] * col_weight[2]
+                + (uint32_t)p[3] * col_weight[3] + (uint32_t)p[4] * col_weight[4] + (uint32_t)p[5] * col_weight[5])
+               * row_weight[k];
     return (uint16_t)((acc + (1u << 15)) >> 16);
 }
 

@@ -92,8 +92,9 @@ void tauhil_axis_taps(int size, float scale, float shift, tauhil_taps *taps);
 void tauhil_warp_row(const tauhil_warp *warp, const tauhil_rows_view *prev, int width, int height, int r, int first,
                      int count, int step, uint16_t *out);
 
-/* The frame warped at one source point (Q16.16 row and column), Q8.8
- * (hil.kernel_imu.warp_points_q8); the rows it reads must be in `frame`. */
+/* The frame warped at one source point (Q16.16 row and column, each inside its axis:
+ * tauhil_inside_q16), Q8.8 (hil.kernel_imu.warp_points_q8, whose clamps do nothing
+ * there); the rows it reads must be in `frame`. */
 uint16_t tauhil_warp_point(const tauhil_rows_view *frame, int width, int height, int32_t row_q16, int32_t col_q16);
 
 /* Row r of a frame smoothed by the warp's kernel at whole pixels (warp_q8 at the

@@ -195,7 +195,8 @@ int tauhil_py_app_handle(void *handle, const uint8_t *payload, size_t length, ui
 #define IMU_CONFIG_FLAGS (TAUHIL_CONFIG_DEROTATE | TAUHIL_CONFIG_TILTED_PLANE) /* CONFIG flags 2 and 3 */
 
 /* The sums of one IMU pass: the single pass (velocity NULL) or a homography pass at
- * velocity; *ok: whether the frame's IMU reading is possible (the sums are then 0).
+ * velocity; *ok: whether the frame's IMU reading and the pass's homography are possible
+ * (the sums are otherwise 0).
  * Returns a tauhil_status. */
 int tauhil_py_imu_pass(float f_px, int width, int height, int stride, int scheme, int refine, const uint8_t *prev,
                        const uint8_t *curr, uint64_t dt_us, const float gyro[3], const float normal[3],
@@ -207,6 +208,7 @@ int tauhil_py_imu_pass(float f_px, int width, int height, int stride, int scheme
     tauhil_interval interval;
     tauhil_scratch sequential;
     tauhil_pass pass;
+    tauhil_homography homography;
     tauhil_status status;
     int k;
     if (stride < 1 || scheme < 0 || scheme > 1 || dt_us == 0 || !prev || !curr || !gyro || !normal || !sums || !ok)
@@ -218,8 +220,8 @@ int tauhil_py_imu_pass(float f_px, int width, int height, int stride, int scheme
     tauhil_imu_init(&imu, &kernel, &interval, gyro, normal);
     for (k = 0; k < TAUHIL_N_SUMS; k++)
         sums[k] = 0;
-    *ok = imu.ok;
-    if (!imu.ok)
+    *ok = imu.ok && (!velocity || tauhil_homography_of(&imu, velocity, &homography));
+    if (!*ok)
         return TAUHIL_OK;
     pass.kernel = &kernel;
     pass.prev = prev;
@@ -227,7 +229,7 @@ int tauhil_py_imu_pass(float f_px, int width, int height, int stride, int scheme
     pass.motion = 0;
     pass.warp = 0;
     pass.imu = &imu;
-    pass.velocity = velocity;
+    pass.homography = velocity ? &homography : 0;
     sequential.scratch = scratch;
     sequential.scratch_bytes = sizeof scratch;
     return tauhil_run_pass_sequential(&sequential, &pass, sums);
