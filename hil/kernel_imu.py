@@ -243,14 +243,11 @@ def homography_q(imu: Imu, v: np.ndarray):
 
 
 def leading_zeros(x: np.ndarray) -> np.ndarray:
-    """The leading zero bits of each uint64 of x (x > 0), by halving steps."""
-    x = x.astype(np.uint64)
-    count = np.zeros(x.shape, dtype=np.int64)
-    for bits in (32, 16, 8, 4, 2, 1):
-        small = x < (np.uint64(1) << np.uint64(64 - bits))
-        count += np.where(small, bits, 0)
-        x = np.where(small, x << np.uint64(bits), x)
-    return count
+    """The leading zero bits of each uint64 of x in [2^32, 2^63): those of its high 32-bit
+    word (C's __builtin_clz of it), from the binary exponent of that word as a float64,
+    which holds it exactly."""
+    high = (x.astype(np.uint64) >> np.uint64(32)).astype(np.float64)
+    return 32 - np.frexp(high)[1].astype(np.int64)
 
 
 def reciprocal_q(den: np.ndarray):
@@ -263,7 +260,10 @@ def reciprocal_q(den: np.ndarray):
     den = den.astype(np.uint64)
     s = leading_zeros(den)
     m = (den << s.astype(np.uint64)) >> np.uint64(32)
-    y0 = (np.uint64(0xFFFFFFFF) // (m >> np.uint64(16))) << np.uint64(15)
+    # (2^32 - 1) // h for h = m >> 16 in [2^15, 2^16), by float64 division: the quotient is
+    # at least 1/h from the next integer, far beyond float64's rounding, so its floor is exact.
+    h = (m >> np.uint64(16)).astype(np.float64)
+    y0 = np.floor(float(0xFFFFFFFF) / h).astype(np.uint64) << np.uint64(15)
     e = (np.uint64(1 << 63) - m * y0).view(np.int64)
     y = y0.view(np.int64) + (((y0 >> np.uint64(8)).view(np.int64) * (e >> 17)) >> 38)
     return np.minimum(y, (1 << 32) - 1).astype(np.uint64), 71 - s
