@@ -94,7 +94,9 @@ static void single_row(tauhil_band *b, int r, wide_sums *acc)
 /* -- homography passes ------------------------------------------------------------- */
 
 /* y ≈ 2^63 / m, at or below it, with m the top 32 bits of den in [2^32, 2^63); returns
- * k = 71 - s, s den's leading zeros (hil.kernel_imu.reciprocal_q). */
+ * k = 71 - s, s den's leading zeros (hil.kernel_imu.reciprocal_q).  The seed y0 is within
+ * 2^-15 of 2^63 / m, so |e| <= 2^48 and (y0 >> 8) (e >> 17) <= 2^24 · 2^31 fits int64.
+ * __builtin_clz is GCC's (one p.fl1 on the GAP8's cores, a libgcc call on RV32IMC). */
 static int reciprocal_q(uint64_t den, uint32_t *y)
 {
     const int s = __builtin_clz((uint32_t)(den >> 32));
