@@ -38,12 +38,12 @@ matrix, P0 = G P1 with G = R (I + dt v mᵀ), m = n / n_z, in float32, and from 
 fixed-point coefficients (homography_q): at doubled coordinates, P0z in Q40 and f P0x,
 f P0y in Q32 px, each affine in (X2, Y2).  Per pixel, in integers: the three affine sums
 (int64), a reciprocal of P0z (reciprocal_q: the top 32 bits m, a 16-bit seed from one
-32-bit division, one Newton step, within 2^-29 of 2^63/m), and x0 = f P0x / P0z in
+32-bit division, one Newton step, within 2^-28 of 2^63/m), and x0 = f P0x / P0z in
 Q16.16 from a 96-bit product (offset_q16), within two Q16.16 steps of the float64
 projection of the same G (no soft float on the cluster's cores, which have no FPU;
-tests/test_kernel.py); then the six-by-six quintic taps of hil.kernel_warp at that point (Q0.12 weights
-along each axis; the sum along a row of taps <= 1,044,480, int32; along the column of
-rows <= 4,278,190,080, uint32; rounded to Q8.8).  The residual's nine sums are those of
+tests/test_kernel.py); then the six-by-six quintic taps of hil.kernel_warp at that point
+(Q0.12 weights along each axis; the sum along a row of taps <= 1,044,480, int32; along
+the column of rows <= 4,278,190,080, uint32; rounded to Q8.8).  The residual's nine sums are those of
 the single pass with dI = smoothed curr - warped prev (Q8), and the update, the stopping
 rule and θ at t_ref are float32, as reference.imu has them.  The centred scheme warps
 the whole frame and takes its gradients from the warped frame rounded to grey levels,
@@ -205,12 +205,12 @@ def derotated_d_q8(kernel, gx, gy, d_grey: np.ndarray, imu: Imu) -> np.ndarray:
     return (d_grey.astype(np.int64) << 8) + shift
 
 
-HOMOGRAPHY_LINEAR_LIMIT = 1 << 50
+HOMOGRAPHY_LINEAR_LIMIT = 1 << L.HOMOGRAPHY_LINEAR_BITS
 """|a coefficient of X2 or Y2| in a pass's fixed-point homography: with |X2|, |Y2| < 2^10
 the per-pixel sums stay inside int64."""
-HOMOGRAPHY_CONSTANT_LIMIT = 1 << 52
+HOMOGRAPHY_CONSTANT_LIMIT = 1 << L.HOMOGRAPHY_CONSTANT_BITS
 """|the constant term| of each of the homography's three rows."""
-DEN_MIN_Q40 = 1 << 32
+DEN_MIN_Q40 = 1 << L.DEN_MIN_Q40_BITS
 """The smallest P0z (Q40, 2^-8) whose source counts: below it the point lies behind the
 camera or so far out that no frame holds its source."""
 
@@ -256,7 +256,7 @@ def reciprocal_q(den: np.ndarray):
     [2^32, 2^63): a seed of 16 bits by one 32-bit division, r0 = (2^32 - 1) // (m >> 16),
     y0 = r0 << 15 within 2^-15 of 2^63/m, then one Newton step,
     y = y0 + ((y0 >> 8) · (e >> 17)) >> 38 with e = 2^63 - m y0 (|e| <= 2^48): within
-    about 2^-29 of 2^63/m, and below it."""
+    2^-28 of 2^63/m, and at or below it."""
     den = den.astype(np.uint64)
     s = leading_zeros(den)
     m = (den << s.astype(np.uint64)) >> np.uint64(32)

@@ -35,6 +35,9 @@ WARP_FRACTION_BITS = 8  # the warped frame is Q8.8 grey levels
 # -- the IMU path (docs/MODEL.md, "A camera that rotates"; hil.kernel_imu) ---------
 MAX_TURN_RAD = 0.5  # a rotation between frames beyond this is implausible: the estimate is invalid
 MAX_ROTATION_SHIFT_PX = 64  # nor a rotational shift of more than this anywhere in the frame
+HOMOGRAPHY_LINEAR_BITS = 50  # a homography pass's X2 and Y2 coefficients stay below 2^50 (int64 sums)
+HOMOGRAPHY_CONSTANT_BITS = 52  # and its constant terms below 2^52, or the pass is invalid
+DEN_MIN_Q40_BITS = 32  # a source whose P0z (Q40) is below 2^32 (2^-8) counts as outside
 
 # -- the application protocol (docs/PROTOCOL.md) -----------------------------------
 PROTOCOL_VERSION = 2

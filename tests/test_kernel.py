@@ -241,7 +241,7 @@ def test_the_homography_reciprocal_is_within_2_to_the_minus_28_and_never_above(m
 
     den = (m << 32) >> s if s else m << 31
     y, k = kernel_imu.reciprocal_q(np.array([den], dtype=np.uint64))
-    top = (den << int(kernel_imu.leading_zeros(np.array([den], dtype=np.uint64))[0])) >> 32
+    top = (den << (64 - den.bit_length())) >> 32  # den's top 32 bits, by Python's own count
     exact = 2**63 / top
     assert int(y[0]) <= exact and (exact - int(y[0])) / exact < 2.0**-28
     assert int(k[0]) == 71 - (64 - den.bit_length())

@@ -46,11 +46,11 @@ static inline int tauhil_finite3(const float v[3])
 void tauhil_imu_init(tauhil_imu *imu, const tauhil_kernel *kernel, const tauhil_interval *interval,
                      const float gyro_rad_s[3], const float normal[3]);
 
-/* hil.kernel_imu's limits on a homography's coefficients (|X2|, |Y2| < 2^10 keeps each
- * pixel's sums inside int64) and on the P0z whose source counts. */
-#define TAUHIL_HOMOGRAPHY_LINEAR_LIMIT ((int64_t)1 << 50)
-#define TAUHIL_HOMOGRAPHY_CONSTANT_LIMIT ((int64_t)1 << 52)
-#define TAUHIL_DEN_MIN_Q40 ((int64_t)1 << 32)
+/* The limits on a homography's coefficients (|X2|, |Y2| < 2^10 keeps each pixel's sums
+ * inside int64) and on the P0z whose source counts (hil/limits.py). */
+#define TAUHIL_HOMOGRAPHY_LINEAR_LIMIT ((int64_t)1 << TAUHIL_HOMOGRAPHY_LINEAR_BITS)
+#define TAUHIL_HOMOGRAPHY_CONSTANT_LIMIT ((int64_t)1 << TAUHIL_HOMOGRAPHY_CONSTANT_BITS)
+#define TAUHIL_DEN_MIN_Q40 ((int64_t)1 << TAUHIL_DEN_MIN_Q40_BITS)
 
 /* The homography of a pass at velocity v [1/s] (hil.kernel_imu.homography_q): G in
  * float32, each coefficient rounded from float64; returns 0 when one is not finite or
